@@ -1,0 +1,88 @@
+"""Forward and inverse kinematics of the six 3-joint legs (pure JAX, differentiable).
+
+Chain of leg k (see ``legs.py``): the α joint sits at ``COXA_POSITIONS[k]`` with a vertical axis;
+the leg plane points at horizontal angle ``θ = MOUNT_YAW[k] − SIDE[k]·α`` (so α > 0 moves the foot
+forward on both sides). In the leg plane, with radial coordinate ρ and height z relative to the
+coxa: the coxa segment has length c (horizontal), the femur rises at angle β, the tibia points at
+``β − π/2 + γ`` (γ = 0: tibia perpendicular to femur; γ > 0 extends).
+
+All functions take arrays whose leading axis is the leg axis (6,), so they serve one hexapod;
+vmap them for batches.
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+
+from walknet_jax import legs
+
+_EPS = 1e-6
+
+
+def forward_kinematics(joint_angles: jnp.ndarray) -> jnp.ndarray:
+    """Foot positions in the body frame.
+
+    Args:
+        joint_angles: (6, 3) α, β, γ per leg, rad.
+
+    Returns:
+        (6, 3) foot (tarsus tip) positions in the body frame, m.
+    """
+    alpha, beta, gamma = joint_angles[:, 0], joint_angles[:, 1], joint_angles[:, 2]
+    c, f, t = legs.SEGMENT_LENGTHS
+    tibia_angle = beta - jnp.pi / 2 + gamma
+    radial = c + f * jnp.cos(beta) + t * jnp.cos(tibia_angle)
+    height = f * jnp.sin(beta) + t * jnp.sin(tibia_angle)
+    heading = legs.MOUNT_YAW - legs.SIDE * alpha
+    offset = jnp.stack([radial * jnp.cos(heading), radial * jnp.sin(heading), height], axis=-1)
+    return jnp.asarray(legs.COXA_POSITIONS) + offset
+
+
+def knee_positions(joint_angles: jnp.ndarray) -> jnp.ndarray:
+    """(6, 3) femur–tibia joint positions in the body frame, m (for drawing stick figures)."""
+    alpha, beta = joint_angles[:, 0], joint_angles[:, 1]
+    c, f, _ = legs.SEGMENT_LENGTHS
+    radial = c + f * jnp.cos(beta)
+    heading = legs.MOUNT_YAW - legs.SIDE * alpha
+    offset = jnp.stack(
+        [radial * jnp.cos(heading), radial * jnp.sin(heading), f * jnp.sin(beta)], axis=-1
+    )
+    return jnp.asarray(legs.COXA_POSITIONS) + offset
+
+
+def inverse_kinematics(foot_positions: jnp.ndarray) -> tuple[jnp.ndarray, jnp.ndarray]:
+    """Joint angles that put each foot at a body-frame position (knee-up solution).
+
+    Targets out of reach are projected onto the reachable shell (femur–tibia distance clipped to
+    [|f − t| + 1 mm, f + t − 1 mm]); the second output says by how much.
+
+    Args:
+        foot_positions: (6, 3) desired foot positions in the body frame, m.
+
+    Returns:
+        joint_angles: (6, 3) α, β, γ, rad.
+        reach_error: (6,) distance the target lies outside the reachable shell, m (0 if reachable).
+    """
+    c, f, t = legs.SEGMENT_LENGTHS
+    rel = foot_positions - jnp.asarray(legs.COXA_POSITIONS)
+    heading = jnp.arctan2(rel[:, 1], rel[:, 0])
+    # α = SIDE·(MOUNT_YAW − heading), wrapped to (−π, π].
+    alpha = legs.SIDE * jnp.angle(jnp.exp(1j * (legs.MOUNT_YAW - heading)))
+    radial = jnp.sqrt(rel[:, 0] ** 2 + rel[:, 1] ** 2 + _EPS**2) - c
+    height = rel[:, 2]
+    dist = jnp.sqrt(radial**2 + height**2 + _EPS**2)
+    lo, hi = abs(f - t) + 1e-3, f + t - 1e-3
+    dist_c = jnp.clip(dist, lo, hi)
+    reach_error = jnp.maximum(dist - hi, 0.0) + jnp.maximum(lo - dist, 0.0)
+    cos_hip = (f**2 + dist_c**2 - t**2) / (2 * f * dist_c)
+    cos_knee = (f**2 + t**2 - dist_c**2) / (2 * f * t)
+    beta = jnp.arctan2(height, radial) + jnp.arccos(jnp.clip(cos_hip, -1 + 1e-7, 1 - 1e-7))
+    knee = jnp.arccos(jnp.clip(cos_knee, -1 + 1e-7, 1 - 1e-7))  # interior femur–tibia angle
+    gamma = knee - jnp.pi / 2
+    return jnp.stack([alpha, beta, gamma], axis=-1), reach_error
+
+
+def default_stance_posture(foot_x: jnp.ndarray, foot_y: jnp.ndarray, height: float) -> jnp.ndarray:
+    """(6, 3) joint angles with every foot on the ground at body-frame (x, y, −height)."""
+    feet = jnp.stack([foot_x, foot_y, -height * jnp.ones_like(foot_x)], axis=-1)
+    return inverse_kinematics(feet)[0]

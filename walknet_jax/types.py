@@ -1,0 +1,312 @@
+"""The one vocabulary of walknet_jax: Params, Config, Sensors, Commands, controller State.
+
+Three kinds of objects, never mixed (DESIGN §3):
+
+* **Params** — every leaf a ``jax.Array`` (sweepable along a batch axis, differentiable).
+* **Config** — frozen, hashable, static (which body, which Swing-net, time step, horizon).
+* **State** — the scan carry (controller state here; body states live in ``bodies/``).
+
+Shapes are for one hexapod; a sweep adds leading batch axes. Units are SI (m, s, rad, N).
+Sender→receiver matrices are indexed ``[sender, receiver]`` in leg order ``L1 L2 L3 R1 R2 R3``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Literal
+
+import jax
+import jax.numpy as jnp
+
+from walknet_jax.struct import PyTreeNode
+
+Array = jax.Array
+
+# Motivation-unit indices (seed Sect. 3.3). Global units first, then five units per leg.
+WALK, STAND, FORWARD, BACKWARD = 0, 1, 2, 3
+N_GLOBAL_UNITS = 4
+LEG_UNIT_KINDS = ("leg", "swing", "stance", "target_fw", "target_bw")
+LEG, SWING, STANCE, TARGET_FW, TARGET_BW = range(5)
+N_UNITS = N_GLOBAL_UNITS + 6 * len(LEG_UNIT_KINDS)
+#: Coordination channels, one motivation unit each per (rule, sender, receiver) (seed Sect. 3.3).
+RULE_NAMES = ("rule1", "rule2", "rule3", "rule4", "rule5", "middle_leg")
+N_RULES = len(RULE_NAMES)
+
+
+def leg_unit(kind: int, leg: int) -> int:
+    """Index of leg ``leg``'s unit of kind ``kind`` in the motivation-unit vector."""
+    return N_GLOBAL_UNITS + kind * 6 + leg
+
+
+class MotivationParams(PyTreeNode):
+    """Motivation-unit network (seed Sect. 3.3, DESIGN §4.2).
+
+    Unit i: ``a_i ← a_i + (dt/τ_i)(bias_i + Σ_j W_ij o_j + input_i − a_i)``, ``o = clip(a, 0, 1)``.
+
+    Attributes:
+        weights: (N_UNITS, N_UNITS) ``W[target, source]`` (dimensionless).
+        bias: (N_UNITS,) constant drive.
+        tau: (N_UNITS,) time constants, s.
+        sensor_gain: () gain of the PEP / ground-contact sensor inputs into swing and stance units.
+        channel_tau: () time constant of the coordination-channel units, s.
+        min_swing_time: () a swing lasts at least this long; ground contact is ignored before, s.
+    """
+
+    weights: Array
+    bias: Array
+    tau: Array
+    sensor_gain: Array
+    channel_tau: Array
+    min_swing_time: Array
+
+
+class RuleParams(PyTreeNode):
+    """Coordination rules 1–5 and the middle-leg influence (seed Sect. 3.2, DESIGN §4.3).
+
+    Shift matrices are (6, 6) ``[sender, receiver]`` PEP shifts in m (> 0: earlier lift-off);
+    zero where the rule connects no pair. ``gain`` scales each rule as a whole.
+
+    Attributes:
+        gain: (N_RULES,) multipliers of rule 1, 2, 3, 4, 5 and the middle-leg influence.
+        velocity_scale: () the rules see ``v_rule = velocity_scale · |v|`` (1 in seed2013).
+        r1_swing_shift: (6, 6) shift while the sender swings (−0.20 m ipsi post→ant).
+        r1_stance_ratio: () fraction of the swing shift applied within delay_1b after stance onset.
+        r1_delay_break: () velocity where delay_1b switches formula, m/s (0.4).
+        r1_delay_fast: (2,) intercept, slope of ``delay_1b = a − b·v`` for v ≥ break (0.8, 1.5).
+        r1_delay_slow: (2,) intercept, slope for v < break (0.4, 0.5).
+        r1_delay_max: () upper clip of delay_1b, s (0.27).
+        r2_shift: (6, 6) shift in the rule-2 window (+0.08 ipsi, +0.02 contra), m.
+        r2_start: () window start after the sender's stance onset, s (0.27).
+        r2_duration: () window length, s (0.05).
+        r3_shift: (6, 6) rule-3 displacement (0.125 ipsi; contra 0.03/0/0.01 by segment), m.
+        r3_is_ipsi: (6, 6) 1 on ipsilateral rule-3 edges, 0 on contralateral ones.
+        r3_ipsi_sigmoid: (3,) weight s, slope k, midpoint v0 of the sigmoid threshold form:
+            ``thr_ipsi = L·[s/(1+exp(−k(v−v0))) + (1−s)(c0 + c1 v)]`` (seed: 1, 15, 0.37).
+        r3_ipsi_linear: (2,) c0, c1 of the linear form (Hector: 0.236, 2).
+        r3_contra_linear: (2,) ``thr_contra = L·(c0 + c1 v)`` (seed: 0.5, 0.5).
+        r3_window: (2,) window width ipsi, contra, m (seed: 0.03, 0.03).
+        r3_window_placement: () 0: window [thr − w, thr]; 1: [thr, thr + w] (DESIGN §4.3).
+        r4_weight: (6, 6) Target-net edges (ipsi ant→post), dimensionless.
+        r4_max_offset: () largest AEP displacement rule 4 may cause, m.
+        r5_pep_gain: () PEP shift per unit of relative load excess (< 0 shifts back), m.
+        r5_coactivation: (6, 6) weight of a neighbour's supra-threshold load in the local signal.
+        r5_threshold: () relative load above which a neighbour's load is passed on.
+        middle_shift: (6, 6) hind→front shift while the hind leg swings, gated by missing middle
+            load (seed Sect. 4.2), m.
+        pep_min_length: () PEP threshold ≤ AEP − this (minimum step), m.
+        pep_max_backshift: () PEP threshold ≥ PEP − this (workspace limit), m.
+    """
+
+    gain: Array
+    velocity_scale: Array
+    r1_swing_shift: Array
+    r1_stance_ratio: Array
+    r1_delay_break: Array
+    r1_delay_fast: Array
+    r1_delay_slow: Array
+    r1_delay_max: Array
+    r2_shift: Array
+    r2_start: Array
+    r2_duration: Array
+    r3_shift: Array
+    r3_is_ipsi: Array
+    r3_ipsi_sigmoid: Array
+    r3_ipsi_linear: Array
+    r3_contra_linear: Array
+    r3_window: Array
+    r3_window_placement: Array
+    r4_weight: Array
+    r4_max_offset: Array
+    r5_pep_gain: Array
+    r5_coactivation: Array
+    r5_threshold: Array
+    middle_shift: Array
+    pep_min_length: Array
+    pep_max_backshift: Array
+
+
+class SwingParams(PyTreeNode):
+    """Swing-nets 1–3 (seed Sect. 3.1) and the Target-net memories.
+
+    Attributes:
+        gain: (3,) proportional gains of the α, β, γ controllers, 1/s.
+        max_speed: () joint-velocity saturation, rad/s.
+        crosstalk: () Swing-net 1: β velocity per unit of α protraction velocity.
+        lift: () Swing-net 2/3: amplitude of the β lift element, rad/s.
+        lift_tau: (2,) Swing-net 2: fast and slow time constants of the antagonistic β element;
+            Swing-net 3: ``lift_tau[0]`` is the high-pass time constant, s.
+        target_depth: () the swing target lies this far below the ground, m (ensures touchdown).
+        aep_x_fw, pep_x_fw: (6,) forward-walking AEP / PEP x, body frame, m.
+        aep_x_bw, pep_x_bw: (6,) backward-walking AEP / PEP x, body frame, m.
+        foot_y: (6,) lateral foot position of the default posture, body frame, m.
+    """
+
+    gain: Array
+    max_speed: Array
+    crosstalk: Array
+    lift: Array
+    lift_tau: Array
+    target_depth: Array
+    aep_x_fw: Array
+    pep_x_fw: Array
+    aep_x_bw: Array
+    pep_x_bw: Array
+    foot_y: Array
+
+
+class StanceParams(PyTreeNode):
+    """Stance-net and height control (seed Sect. 3.1).
+
+    Attributes:
+        body_height: () desired height of the body origin above ground, m.
+        height_gain: () negative-feedback gain of height control, 1/s.
+        leg_speed_coupling: () kinematic body speed factor per missing stance leg (Walknet's body
+            model moves slower with more legs on the ground; reference notes §1.7); 0 = constant.
+        velocity_feedback: () MJX body: positive velocity feedback gain of α and γ.
+        propulsion_gain: () MJX body: gain of the propulsive velocity command.
+    """
+
+    body_height: Array
+    height_gain: Array
+    leg_speed_coupling: Array
+    velocity_feedback: Array
+    propulsion_gain: Array
+
+
+class Params(PyTreeNode):
+    """Every sweepable / differentiable number of one hexapod.
+
+    Attributes:
+        velocity: () commanded walking velocity, m/s (< 0: backward).
+        yaw_rate: () commanded turning rate, rad/s (curve walking).
+        leg_mask: (6,) 1 = leg present, 0 = amputated.
+        start_phase: (6,) initial position of each foot along its stance, 0 = AEP, 1 = PEP.
+        motivation, rules, swing, stance: see their classes.
+    """
+
+    velocity: Array
+    yaw_rate: Array
+    leg_mask: Array
+    start_phase: Array
+    motivation: MotivationParams
+    rules: RuleParams
+    swing: SwingParams
+    stance: StanceParams
+
+
+@dataclasses.dataclass(frozen=True)
+class Config:
+    """Static configuration (hashable; changing it recompiles).
+
+    Attributes:
+        body: ``'kinematic'`` or ``'mjx'``.
+        swing_net: 1, 2 or 3 (seed Sect. 3.1).
+        ctrl_dt: controller period, s (100 Hz as Walknet on Hector).
+        duration: simulated time of a rollout, s.
+        record_stride: record every n-th control step.
+        n_substeps: physics steps per control step (MJX body).
+        impl: MJX implementation, ``'jax'`` or ``'warp'``.
+        soft: use the smooth relaxation (fitting, DESIGN §7).
+        tau_soft: temperature of the smooth relaxation, in units of each gate's natural scale.
+    """
+
+    body: Literal["kinematic", "mjx"] = "kinematic"
+    swing_net: Literal[1, 2, 3] = 1
+    ctrl_dt: float = 0.01
+    duration: float = 20.0
+    record_stride: int = 1
+    n_substeps: int = 5
+    impl: Literal["jax", "warp"] = "jax"
+    soft: bool = False
+    tau_soft: float = 0.05
+
+    def __post_init__(self) -> None:
+        if self.body not in ("kinematic", "mjx"):
+            raise ValueError(f"Config.body must be 'kinematic' or 'mjx', got {self.body!r}")
+        if self.swing_net not in (1, 2, 3):
+            raise ValueError(f"Config.swing_net must be 1, 2 or 3, got {self.swing_net!r}")
+        if not (self.ctrl_dt > 0):
+            raise ValueError(f"Config.ctrl_dt must be > 0 s, got {self.ctrl_dt}")
+        if not (self.duration > 0):
+            raise ValueError(f"Config.duration must be > 0 s, got {self.duration}")
+        if self.record_stride < 1 or self.n_substeps < 1:
+            raise ValueError("Config.record_stride and Config.n_substeps must be ≥ 1")
+        if self.impl not in ("jax", "warp"):
+            raise ValueError(f"Config.impl must be 'jax' or 'warp', got {self.impl!r}")
+
+    @property
+    def n_steps(self) -> int:
+        """Number of control steps of a rollout."""
+        return int(round(self.duration / self.ctrl_dt))
+
+    def replace(self, **changes) -> Config:
+        return dataclasses.replace(self, **changes)
+
+
+class Sensors(PyTreeNode):
+    """What a body reports to the controller at one control step.
+
+    Attributes:
+        joint_angles: (6, 3) α, β, γ, rad.
+        joint_velocities: (6, 3) rad/s.
+        foot_positions: (6, 3) feet in the body frame, m.
+        contact: (6,) ground contact, 0..1.
+        load: (6,) analog load: foot normal force, N (kinematic body: static estimate).
+        body_velocity: (3,) forward, lateral velocity (m/s) and yaw rate (rad/s), body frame.
+        body_height: () height of the body origin above ground, m.
+        time: () simulated time, s.
+    """
+
+    joint_angles: Array
+    joint_velocities: Array
+    foot_positions: Array
+    contact: Array
+    load: Array
+    body_velocity: Array
+    body_height: Array
+    time: Array
+
+
+class Commands(PyTreeNode):
+    """What the controller sends to a body.
+
+    Attributes:
+        joint_velocities: (6, 3) desired joint velocities, rad/s (sum of the gated Swing-net and
+            Stance-net outputs, as Walknet sums its motor primitives).
+        swing: (6,) swing motivation output, 0..1.
+        stance: (6,) stance motivation output, 0..1.
+        body_velocity: (2,) commanded forward velocity (m/s) and yaw rate (rad/s) — the pull of
+            the kinematic body model.
+    """
+
+    joint_velocities: Array
+    swing: Array
+    stance: Array
+    body_velocity: Array
+
+
+class ControllerState(PyTreeNode):
+    """Scan carry of the controller for one hexapod.
+
+    Attributes:
+        activation: (N_UNITS,) motivation-unit activations.
+        channel: (N_RULES, 6, 6) coordination-channel unit activations.
+        swinging: (6,) 1.0 while the leg is in its swing state (swing output > stance output).
+        time_in_state: (6,) time since the last swing or stance onset, s.
+        pep_shift: (6,) PEP shift computed last step (seen by the PEP sensor one step later), m.
+        aep_target: (6,) current swing target x (Target-net), m.
+        lift_state: (6, 2) Swing-net 2/3 filter states.
+    """
+
+    activation: Array
+    channel: Array
+    swinging: Array
+    time_in_state: Array
+    pep_shift: Array
+    aep_target: Array
+    lift_state: Array
+
+
+def as_array_tree(tree):
+    """Convert every leaf of a Params-like tree to a float32 ``jax.Array``."""
+    return jax.tree_util.tree_map(lambda x: jnp.asarray(x, dtype=jnp.float32), tree)
