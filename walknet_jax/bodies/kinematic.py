@@ -1,0 +1,188 @@
+"""Kinematic hexapod body (DESIGN §5): rigid trunk, 3-joint legs, feet fixed while on the ground.
+
+The trunk keeps the commanded height; its planar pose (x, y, yaw) integrates the body velocity
+the Stance-net commands while at least one foot is on the ground. Leg joints integrate the
+commanded joint velocities (clipped to the joint limits). The ground blocks the feet: a foot
+that would sink below z = 0 is put back on the ground by inverse kinematics and is then in
+contact. The analog load is a static estimate — the minimum-norm distribution of body weight
+over the feet in contact that balances force and moments about the centre of mass (rule 5 on
+this body). Static stability is the signed distance of the centre of mass (body origin) to the
+edges of the support polygon; a fall is flagged when it stays negative for longer than
+``FALL_TIME`` (statically unstable for about a swing duration).
+
+Differentiable: every operation is smooth almost everywhere (contact uses ``gates``).
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from walknet_jax import gates, kinematics, legs
+from walknet_jax.struct import PyTreeNode
+from walknet_jax.types import Commands, Config, Params, Sensors
+
+GRAVITY = 9.81
+CONTACT_TOLERANCE = 0.002  # m above ground still counted as contact
+FALL_TIME = 0.5  # s statically unstable before a fall is flagged
+
+
+class KinematicState(PyTreeNode):
+    """State of the kinematic body.
+
+    Attributes:
+        joint_angles: (6, 3) rad.
+        joint_velocities: (6, 3) rad/s (last commanded, after limits).
+        pose: (3,) world x, y (m) and yaw (rad) of the body origin.
+        body_velocity: (3,) forward, lateral (m/s) and yaw rate (rad/s) of the last step.
+        unstable_time: () time the centre of mass has been outside the support polygon, s.
+        fell: () 1.0 once a fall has been flagged (sticky).
+        time: () s.
+    """
+
+    joint_angles: jax.Array
+    joint_velocities: jax.Array
+    pose: jax.Array
+    body_velocity: jax.Array
+    unstable_time: jax.Array
+    fell: jax.Array
+    time: jax.Array
+
+
+def start_posture(params: Params) -> jnp.ndarray:
+    """(6, 3) joint angles with each foot at ``start_phase`` along its stance, on the ground.
+
+    Missing legs are folded up (foot 0.1 m above the body origin's height plane).
+    """
+    sw = params.swing
+    foot_x = sw.aep_x_fw + params.start_phase * (sw.pep_x_fw - sw.aep_x_fw)
+    height = params.stance.body_height
+    z = jnp.where(params.leg_mask > 0.5, -height, 0.1)
+    feet = jnp.stack([foot_x, sw.foot_y, z * jnp.ones(6)], axis=-1)
+    return kinematics.inverse_kinematics(feet)[0]
+
+
+def init(params: Params, cfg: Config, key: jax.Array | None = None) -> KinematicState:
+    """Body standing at the origin in its start posture (``key`` is unused: no noise here)."""
+    del cfg, key
+    return KinematicState(
+        joint_angles=start_posture(params),
+        joint_velocities=jnp.zeros((6, 3)),
+        pose=jnp.zeros(3),
+        body_velocity=jnp.zeros(3),
+        unstable_time=jnp.zeros(()),
+        fell=jnp.zeros(()),
+        time=jnp.zeros(()),
+    )
+
+
+def _contact(foot_z_world: jnp.ndarray, params: Params, cfg: Config) -> jnp.ndarray:
+    return gates.above(CONTACT_TOLERANCE - foot_z_world, cfg, 0.01) * params.leg_mask
+
+
+def static_load(feet_xy: jnp.ndarray, contact: jnp.ndarray, weight: float) -> jnp.ndarray:
+    """Minimum-norm foot normal forces balancing the weight at the origin, (6,) N.
+
+    Solves Σf = W, Σf·x = 0, Σf·y = 0 over the feet in contact (least norm), clips negative
+    forces and renormalises to the weight.
+    """
+    a = jnp.stack([jnp.ones(6), feet_xy[:, 0], feet_xy[:, 1]]) * contact[None, :]
+    b = jnp.array([weight, 0.0, 0.0])
+    gram = a @ a.T + 1e-6 * jnp.eye(3)
+    force = jnp.maximum(a.T @ jnp.linalg.solve(gram, b), 0.0) * contact
+    return weight * force / jnp.maximum(jnp.sum(force), 1e-9)
+
+
+def stability_margin(feet_xy: jnp.ndarray, contact: jnp.ndarray) -> jnp.ndarray:
+    """Signed distance (m) of the origin to the support polygon of the contacting feet.
+
+    Positive inside, negative outside; −1 with fewer than three feet in contact. An edge (i, j)
+    of the convex hull is a pair with every other contacting foot on one side.
+    """
+    pi, pj = feet_xy[:, None, :], feet_xy[None, :, :]
+    edge = pj - pi
+    length = jnp.linalg.norm(edge, axis=-1) + 1e-9
+    normal = jnp.stack([-edge[..., 1], edge[..., 0]], axis=-1) / length[..., None]
+    side = jnp.einsum("ijc,kc->ijk", normal, feet_xy) - jnp.einsum("ijc,ijc->ij", normal, pi)[
+        ..., None
+    ]
+    on = contact > 0.5
+    pair = on[:, None] & on[None, :] & ~jnp.eye(6, dtype=bool)
+    others = on[None, None, :]
+    is_edge = pair & jnp.all((side >= -1e-9) | ~others, axis=-1)
+    origin_side = -jnp.einsum("ijc,ijc->ij", normal, pi)  # signed distance of (0, 0)
+    margin = jnp.min(jnp.where(is_edge, origin_side, jnp.inf))
+    enough = jnp.sum(on) >= 3
+    return jnp.where(enough & jnp.isfinite(margin), margin, -1.0)
+
+
+def _feet(state: KinematicState, params: Params):
+    feet = kinematics.forward_kinematics(state.joint_angles)
+    z_world = params.stance.body_height + feet[:, 2]
+    return feet, z_world
+
+
+def sense(params: Params, cfg: Config, state: KinematicState) -> Sensors:
+    """Sensors of the kinematic body (load: static estimate over the contacting feet)."""
+    feet, z_world = _feet(state, params)
+    contact = _contact(z_world, params, cfg)
+    weight = legs.TOTAL_MASS * GRAVITY
+    return Sensors(
+        joint_angles=state.joint_angles,
+        joint_velocities=state.joint_velocities,
+        foot_positions=feet,
+        contact=contact,
+        load=static_load(feet[:, :2], contact, weight),
+        body_velocity=state.body_velocity,
+        body_height=params.stance.body_height,
+        time=state.time,
+    )
+
+
+def advance(params: Params, cfg: Config, state: KinematicState, commands: Commands):
+    """Integrate one control step: joints, ground constraint, trunk pose, stability."""
+    dt = cfg.ctrl_dt
+    limits = jnp.asarray(legs.JOINT_LIMITS)
+    qdot = commands.joint_velocities * params.leg_mask[:, None]
+    q = jnp.clip(state.joint_angles + dt * qdot, limits[..., 0], limits[..., 1])
+    # The ground blocks the feet: lift any foot below z = 0 back onto the ground.
+    feet = kinematics.forward_kinematics(q)
+    ground_z = -params.stance.body_height
+    below = (feet[:, 2] < ground_z) & (params.leg_mask > 0.5)
+    on_ground = feet.at[:, 2].set(jnp.where(below, ground_z, feet[:, 2]))
+    q = jnp.where(below[:, None], kinematics.inverse_kinematics(on_ground)[0], q)
+    feet = jnp.where(below[:, None], on_ground, feet)
+    contact = _contact(params.stance.body_height + feet[:, 2], params, cfg)
+    supported = jnp.minimum(jnp.sum(contact), 1.0)
+    v, yaw_rate = commands.body_velocity[0] * supported, commands.body_velocity[1] * supported
+    x, y, yaw = state.pose
+    pose = jnp.stack(
+        [x + v * dt * jnp.cos(yaw), y + v * dt * jnp.sin(yaw), yaw + yaw_rate * dt]
+    )
+    margin = stability_margin(feet[:, :2], contact)
+    unstable_time = jnp.where(margin < 0, state.unstable_time + dt, 0.0)
+    fell = jnp.maximum(state.fell, (unstable_time > FALL_TIME).astype(jnp.float32))
+    return KinematicState(
+        joint_angles=q,
+        joint_velocities=(q - state.joint_angles) / dt,
+        pose=pose,
+        body_velocity=jnp.stack([v, 0.0, yaw_rate]),
+        unstable_time=unstable_time,
+        fell=fell,
+        time=state.time + dt,
+    )
+
+
+def diagnostics(params: Params, cfg: Config, state: KinematicState) -> dict:
+    """Per-step scalars recorded by the rollout: pose, stability margin, fall / divergence."""
+    feet, z_world = _feet(state, params)
+    contact = _contact(z_world, params, cfg)
+    finite = jnp.all(jnp.isfinite(state.joint_angles)) & jnp.all(jnp.isfinite(state.pose))
+    return {
+        "x": state.pose[0],
+        "y": state.pose[1],
+        "yaw": state.pose[2],
+        "stability_margin": stability_margin(feet[:, :2], contact),
+        "fell": state.fell,
+        "diverged": (~finite).astype(jnp.float32),
+    }

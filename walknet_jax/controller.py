@@ -1,0 +1,165 @@
+"""``walknet_step``: one control step of Walknet for one hexapod (seed Sect. 3, DESIGN §4).
+
+A readable pipeline of stages, each a pure function of its inputs:
+
+1. read the motivation units (walk/stand, forward/backward, leg, swing, stance, targets);
+2. Target-net memories (fw/bw AEP and PEP) and the walking direction;
+3. PEP sensor against last step's shifted threshold (the one-step lag of Walknet, reference
+   notes §1.4) and ground contact after the minimum swing time;
+4. motivation-unit update (low-pass dynamics, WTA) → new swing/stance state and timers;
+5. coordination rules 1–3, 5, middle-leg influence → PEP shifts for the next step, gated by
+   their channel units; rule 4 → swing targets;
+6. Swing-net and Stance-net, each gated by its motivation unit, summed into joint velocities.
+
+The controller sees the world only through ``Sensors``, so it can be driven open-loop with
+scripted sensor streams.
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+
+from walknet_jax import gates, motivation, pep, rules, stance_net, swing_net, target_net
+from walknet_jax import types as T
+from walknet_jax.types import Commands, Config, ControllerState, Params, Sensors
+
+
+def init_controller(params: Params, cfg: Config) -> ControllerState:
+    """Controller state of a walking hexapod with every leg in stance at its start posture."""
+    del cfg
+    activation = jnp.asarray(motivation.initial_activation(), dtype=jnp.float32)
+    present = params.leg_mask
+    leg_idx = T.N_GLOBAL_UNITS + T.LEG * 6 + jnp.arange(6)
+    activation = activation.at[leg_idx].set(present)
+    channel = rules.edge_masks(params.rules) * (params.velocity >= 0)
+    return ControllerState(
+        activation=activation,
+        channel=channel.astype(jnp.float32),
+        swinging=jnp.zeros(6),
+        time_in_state=jnp.full(6, 1.0),
+        pep_shift=jnp.zeros(6),
+        aep_target=params.swing.aep_x_fw,
+        lift_state=jnp.zeros((6, 2)),
+    )
+
+
+def channel_inputs(o_forward, o_leg, o_target_fw, params: Params) -> jnp.ndarray:
+    """Inputs of the coordination-channel units, (N_RULES, 6, 6).
+
+    A channel is driven by the forward unit (the seed's rules are those of forward walking) and
+    requires both legs' leg units; rule 4 channels are driven by the receiver's target_fw unit;
+    the middle-leg channel opens only when the middle leg of that side is missing.
+    """
+    masks = rules.edge_masks(params.rules)
+    both = o_leg[:, None] * o_leg[None, :]
+    base = jnp.broadcast_to(o_forward * both, (T.N_RULES, 6, 6))
+    base = base.at[3].set(o_target_fw[None, :] * both)
+    missing_middle = pep.middle_leg_missing(params.leg_mask)
+    base = base.at[5].set(o_forward * missing_middle[None, :] * o_leg[:, None] * o_leg[None, :])
+    return masks * base
+
+
+def walknet_step(
+    params: Params, cfg: Config, state: ControllerState, sensors: Sensors
+) -> tuple[ControllerState, Commands]:
+    """One control step (``cfg.ctrl_dt``) of the Walknet controller.
+
+    Args:
+        params: one hexapod's parameters (no batch axes).
+        cfg: static configuration.
+        state: controller state of the previous step.
+        sensors: what the body reports now.
+
+    Returns:
+        (new controller state, commands to the body).
+    """
+    dt = cfg.ctrl_dt
+    mp = params.motivation
+
+    # 1. Motivation-unit outputs.
+    o = motivation.outputs(state.activation)
+    o_walk, o_forward, o_backward = o[T.WALK], o[T.FORWARD], o[T.BACKWARD]
+    leg_o = motivation.leg_outputs(state.activation)
+    direction = jnp.where(o_forward >= o_backward, 1.0, -1.0)
+
+    # 2. Target-net memories (fw / bw), seed Sect. 3.1.
+    aep_x, pep_x = target_net.memories(leg_o[T.TARGET_FW], leg_o[T.TARGET_BW], params.swing)
+    foot_x = sensors.foot_positions[:, 0]
+
+    # 3. Sensors into the swing/stance units: PEP threshold (last step's shifts, one-step lag)
+    #    and ground contact, ignored during the minimum swing time (phasic swing starter).
+    threshold = pep.pep_threshold(pep_x, state.aep_target, state.pep_shift, direction, params.rules)
+    beyond_pep = pep.pep_sensor(foot_x, threshold, direction, cfg)
+    starter = state.swinging * gates.above(mp.min_swing_time - state.time_in_state, cfg, 0.1)
+    touchdown = sensors.contact * (1.0 - starter)
+    inputs = motivation.command_inputs(params.velocity, params.leg_mask)
+    inputs = inputs + motivation.sensor_inputs(beyond_pep, touchdown, mp.sensor_gain)
+
+    # 4. Low-pass update of the whole network; swing state = swing output > stance output.
+    activation = motivation.update(state.activation, mp.weights, mp.bias, mp.tau, inputs, dt)
+    new_leg_o = motivation.leg_outputs(activation)
+    o_swing, o_stance, o_leg = new_leg_o[T.SWING], new_leg_o[T.STANCE], new_leg_o[T.LEG]
+    if cfg.soft:
+        swinging = gates.above(o_swing - o_stance, cfg, 0.1)
+    else:
+        swinging = (o_swing > o_stance).astype(jnp.float32) * params.leg_mask
+    changed = jnp.abs(swinging - state.swinging) > 0.5
+    time_in_state = jnp.where(changed, 0.0, state.time_in_state + dt)
+
+    # 5. Coordination channels (seed Sect. 3.3) and rules (Sect. 3.2).
+    channel_rate = jnp.minimum(dt / mp.channel_tau, 1.0)
+    target_fw = new_leg_o[T.TARGET_FW]
+    channel = state.channel + channel_rate * (
+        channel_inputs(motivation.outputs(activation)[T.FORWARD], o_leg, target_fw, params)
+        - state.channel
+    )
+    gated = motivation.outputs(channel) * params.rules.gain[:, None, None]
+    rel_load = pep.relative_load(sensors.load, params.leg_mask)
+    load_signal = pep.load_signal(rel_load, params.rules)
+    shifts = rules.all_shifts(
+        swinging, time_in_state, foot_x, pep_x, aep_x, direction, params.velocity,
+        load_signal, params.rules, cfg,
+    )
+    pep_shift = jnp.sum(shifts * gated, axis=(0, 1))
+    # Rule 4: the swing target is set while the leg is in stance and kept during its swing.
+    new_target = target_net.rule4_target(foot_x, aep_x, pep_x, gated[3], params.rules)
+    aep_target = jnp.where(swinging > 0.5, state.aep_target, new_target)
+
+    # 6. Swing-net and Stance-net, gated by their motivation units and summed.
+    lift_state = swing_net.lift_filters(state.lift_state, o_swing, params.swing, dt)
+    qdot_swing = swing_net.swing_velocities(
+        sensors.joint_angles, aep_target, o_swing, lift_state, direction, params.swing,
+        params.stance.body_height, cfg,
+    )
+    n_stance = jnp.sum((1.0 - swinging) * params.leg_mask)
+    body_velocity = stance_net.body_velocity_command(params, o_walk, n_stance)
+    qdot_stance = stance_net.stance_velocities(sensors, body_velocity, params, cfg)
+    gate_swing = (o_swing * o_leg)[:, None]
+    gate_stance = (o_stance * o_leg)[:, None]
+    joint_velocities = gate_swing * qdot_swing + gate_stance * qdot_stance
+
+    new_state = ControllerState(
+        activation=activation,
+        channel=channel,
+        swinging=swinging,
+        time_in_state=time_in_state,
+        pep_shift=pep_shift,
+        aep_target=aep_target,
+        lift_state=lift_state,
+    )
+    commands = Commands(
+        joint_velocities=joint_velocities,
+        swing=o_swing * o_leg,
+        stance=o_stance * o_leg,
+        body_velocity=body_velocity,
+    )
+    return new_state, commands
+
+
+def pep_threshold_of(params: Params, state: ControllerState) -> jnp.ndarray:
+    """(6,) current shifted PEP thresholds (for recording and plots), m."""
+    leg_o = motivation.leg_outputs(state.activation)
+    o = motivation.outputs(state.activation)
+    direction = jnp.where(o[T.FORWARD] >= o[T.BACKWARD], 1.0, -1.0)
+    _, pep_x = target_net.memories(leg_o[T.TARGET_FW], leg_o[T.TARGET_BW], params.swing)
+    return pep.pep_threshold(pep_x, state.aep_target, state.pep_shift, direction, params.rules)

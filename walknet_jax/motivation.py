@@ -1,0 +1,168 @@
+"""Motivation-unit network with low-pass dynamics (seed Sect. 3.3, DESIGN §4.2).
+
+Each unit i has activation ``a_i`` and output ``o_i = clip(a_i, 0, 1)`` (threshold at 0,
+saturation at 1) and follows
+
+    a_i ← a_i + (dt / τ_i) · (bias_i + Σ_j W_ij o_j + input_i − a_i).
+
+Global units ``walk``, ``stand``, ``forward``, ``backward``; per leg ``leg``, ``swing``,
+``stance``, ``target_fw``, ``target_bw`` (index helpers in ``types``). Winner-take-all by mutual
+inhibition: swing vs stance of one leg, target_fw vs target_bw, forward vs backward, walk vs stand.
+Coalitions by excitation: leg units with walk (and stand, so that standing legs hold).
+Self-excitation makes each WTA pair bistable, so a state persists after its trigger is gone
+(the memory that the Hector net gets from self-weights 0.6 / 0.25, reference notes §1.3).
+
+The sensory inputs are the leg's PEP sensor (stance → swing) and ground contact after the
+minimum swing time (swing → stance). The PEP sensor input is stronger than the contact input so
+that reaching the PEP ends a stance even though the foot still touches the ground (as the
+Hector net: behindPEP ±6.75 against gc 2.25).
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+import numpy as np
+
+from walknet_jax import types as T
+
+#: Relative weight of the PEP sensor against the ground-contact sensor.
+PEP_OVER_CONTACT = 2.0
+
+
+def default_network(
+    self_excitation: float = 1.0,
+    mutual_inhibition: float = 1.0,
+    tau_leg: float = 0.02,
+    tau_global: float = 0.05,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Default weight matrix, bias and time constants of the motivation network.
+
+    Swing unit of a walking leg: ``a* = −0.5 + 1·o_swing − 1·o_stance + 0.5·o_walk + inputs``,
+    so an ongoing swing (o_swing = 1) settles at 1 and an ongoing stance keeps swing at −1 (off);
+    the stance unit mirrors it and is also excited by ``stand`` (standing legs stay in stance).
+
+    Returns:
+        weights (N_UNITS, N_UNITS) ``W[target, source]``, bias (N_UNITS,), tau (N_UNITS,) s.
+    """
+    n = T.N_UNITS
+    w = np.zeros((n, n))
+    bias = np.zeros(n)
+    tau = np.full(n, tau_leg)
+    s, m = self_excitation, mutual_inhibition
+    for a, b in ((T.WALK, T.STAND), (T.FORWARD, T.BACKWARD)):
+        w[a, a] = w[b, b] = s
+        w[a, b] = w[b, a] = -2 * m
+        tau[a] = tau[b] = tau_global
+    for k in range(6):
+        leg = T.leg_unit(T.LEG, k)
+        sw, st = T.leg_unit(T.SWING, k), T.leg_unit(T.STANCE, k)
+        tfw, tbw = T.leg_unit(T.TARGET_FW, k), T.leg_unit(T.TARGET_BW, k)
+        # Leg unit: coalition with walk and stand.
+        w[leg, T.WALK] = 1.0
+        w[leg, T.STAND] = 1.0
+        # Swing / stance WTA, gated by the walk coalition.
+        bias[sw] = bias[st] = -0.5
+        w[sw, sw] = w[st, st] = s
+        w[sw, st] = w[st, sw] = -m
+        w[sw, T.WALK] = 0.5
+        w[st, T.WALK] = 0.5
+        w[st, T.STAND] = 1.0
+        w[sw, T.STAND] = -1.0
+        # Target-net memories: forward / backward WTA.
+        w[tfw, tfw] = w[tbw, tbw] = 0.5 * s
+        w[tfw, tbw] = w[tbw, tfw] = -m
+        w[tfw, T.FORWARD] = 1.0
+        w[tbw, T.BACKWARD] = 1.0
+    return w, bias, tau
+
+
+def outputs(activation: jnp.ndarray) -> jnp.ndarray:
+    """Unit outputs ``o = clip(a, 0, 1)`` (piecewise linear)."""
+    return jnp.clip(activation, 0.0, 1.0)
+
+
+def update(
+    activation: jnp.ndarray,
+    weights: jnp.ndarray,
+    bias: jnp.ndarray,
+    tau: jnp.ndarray,
+    external_input: jnp.ndarray,
+    dt: float,
+) -> jnp.ndarray:
+    """One low-pass step of the whole network (synchronous update).
+
+    Args:
+        activation: (N,) current activations.
+        weights: (N, N) ``W[target, source]``.
+        bias: (N,) bias.
+        tau: (N,) time constants, s.
+        external_input: (N,) sensory / command input of this step.
+        dt: control period, s.
+
+    Returns:
+        (N,) new activations.
+    """
+    drive = bias + weights @ outputs(activation) + external_input
+    rate = jnp.minimum(dt / tau, 1.0)
+    return activation + rate * (drive - activation)
+
+
+def command_inputs(velocity: jnp.ndarray, leg_mask: jnp.ndarray, stand_below: float = 0.005):
+    """External inputs from the velocity command and the amputation mask.
+
+    ``|v| > stand_below`` drives ``walk``, else ``stand``; the sign of v drives ``forward`` or
+    ``backward``; a missing leg's leg unit gets a strong inhibition (its procedures are off).
+
+    Args:
+        velocity: () commanded velocity, m/s.
+        leg_mask: (6,) 1 = leg present.
+        stand_below: speed under which the animal stands, m/s.
+
+    Returns:
+        (N_UNITS,) input vector.
+    """
+    walking = (jnp.abs(velocity) > stand_below).astype(jnp.float32)
+    fwd = (velocity >= 0).astype(jnp.float32)
+    inp = jnp.zeros(T.N_UNITS)
+    inp = inp.at[T.WALK].set(walking).at[T.STAND].set(1.0 - walking)
+    inp = inp.at[T.FORWARD].set(fwd).at[T.BACKWARD].set(1.0 - fwd)
+    legs = T.N_GLOBAL_UNITS + T.LEG * 6 + jnp.arange(6)
+    return inp.at[legs].set(-5.0 * (1.0 - leg_mask))
+
+
+def sensor_inputs(
+    pep_sensor: jnp.ndarray, touchdown: jnp.ndarray, gain: jnp.ndarray
+) -> jnp.ndarray:
+    """External inputs of the leg sensors into the swing and stance units.
+
+    Args:
+        pep_sensor: (6,) 1 when the foot is beyond its (shifted) PEP threshold.
+        touchdown: (6,) ground contact after the minimum swing time, 0..1.
+        gain: () sensor gain (contact weight; the PEP weight is ``PEP_OVER_CONTACT``× larger).
+
+    Returns:
+        (N_UNITS,) input vector (zero for global, leg and target units).
+    """
+    swing_in = gain * (PEP_OVER_CONTACT * pep_sensor - touchdown)
+    stance_in = gain * (touchdown - PEP_OVER_CONTACT * pep_sensor)
+    inp = jnp.zeros(T.N_UNITS)
+    sw = T.N_GLOBAL_UNITS + T.SWING * 6 + jnp.arange(6)
+    st = T.N_GLOBAL_UNITS + T.STANCE * 6 + jnp.arange(6)
+    return inp.at[sw].set(swing_in).at[st].set(stance_in)
+
+
+def leg_outputs(activation: jnp.ndarray) -> jnp.ndarray:
+    """(5, 6) outputs of the per-leg units, rows leg, swing, stance, target_fw, target_bw."""
+    return outputs(activation[T.N_GLOBAL_UNITS :]).reshape(len(T.LEG_UNIT_KINDS), 6)
+
+
+def initial_activation(standing: bool = False) -> np.ndarray:
+    """(N_UNITS,) activations of a walking (or standing), forward-facing hexapod in stance."""
+    a = np.zeros(T.N_UNITS)
+    a[T.STAND if standing else T.WALK] = 1.0
+    a[T.FORWARD] = 1.0
+    for k in range(6):
+        a[T.leg_unit(T.LEG, k)] = 1.0
+        a[T.leg_unit(T.STANCE, k)] = 1.0
+        a[T.leg_unit(T.TARGET_FW, k)] = 1.0
+    return a

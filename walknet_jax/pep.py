@@ -1,0 +1,81 @@
+"""PEP threshold, PEP sensor and the load signal (seed Sect. 3.1–3.2, DESIGN §4.2–4.3).
+
+Each leg's lift-off threshold is ``PEPthresh_k = PEP_k + d · Σ_rules shift_k`` along x only (the
+seed's simplification on even ground), where ``d = +1`` walking forward and ``−1`` backward, so
+that a shift > 0 always means an earlier lift-off. It is clipped so that a step keeps the
+minimum length ``pep_min_length`` and does not run more than ``pep_max_backshift`` behind the
+default PEP (the leg's workspace).
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+
+from walknet_jax import gates, legs
+from walknet_jax.types import Config, RuleParams
+
+
+def pep_threshold(
+    pep_x: jnp.ndarray,
+    aep_x: jnp.ndarray,
+    shift: jnp.ndarray,
+    direction: jnp.ndarray,
+    rules: RuleParams,
+) -> jnp.ndarray:
+    """Shifted PEP threshold per leg.
+
+    Args:
+        pep_x: (6,) default PEP x of the active Target-net memory, body frame, m.
+        aep_x: (6,) current swing target (AEP) x, m.
+        shift: (6,) total PEP shift, m (> 0 earlier lift-off).
+        direction: () +1 forward, −1 backward.
+        rules: rule parameters (clip limits).
+
+    Returns:
+        (6,) threshold x, m.
+    """
+    # Work in the stance coordinate u = d·x, in which the foot moves towards smaller u.
+    u_pep = direction * pep_x + shift
+    u_max = direction * aep_x - rules.pep_min_length
+    u_min = direction * pep_x - rules.pep_max_backshift
+    return direction * jnp.clip(u_pep, u_min, jnp.maximum(u_max, u_min))
+
+
+def pep_sensor(
+    foot_x: jnp.ndarray, threshold: jnp.ndarray, direction: jnp.ndarray, cfg: Config
+) -> jnp.ndarray:
+    """1 where the foot is at or behind its PEP threshold (in the walking direction), (6,)."""
+    return gates.above(direction * (threshold - foot_x), cfg, scale=0.01)
+
+
+def relative_load(load: jnp.ndarray, leg_mask: jnp.ndarray) -> jnp.ndarray:
+    """Load of each leg relative to the mean load of the loaded legs, minus 1, (6,).
+
+    0 when all loaded legs share the weight equally; −1 for an unloaded (swinging or missing) leg.
+    """
+    load = load * leg_mask
+    total = jnp.sum(load)
+    n_loaded = jnp.sum((load > 1e-6 * (total + 1e-9)).astype(jnp.float32))
+    mean = total / jnp.maximum(n_loaded, 1.0)
+    return load / jnp.maximum(mean, 1e-9) - 1.0
+
+
+def load_signal(rel_load: jnp.ndarray, rules: RuleParams) -> jnp.ndarray:
+    """Rule 5 coactivation: local relative load plus neighbours' supra-threshold load, (6,).
+
+    (Schilling et al. 2007, seed Sect. 3.2: "if above threshold, these signals are simply added
+    to the local signal recorded by the leg".)
+    """
+    passed = jnp.maximum(rel_load - rules.r5_threshold, 0.0)
+    return rel_load + passed @ rules.r5_coactivation
+
+
+def middle_leg_missing(leg_mask: jnp.ndarray) -> jnp.ndarray:
+    """(6,) for each leg: 1 when the middle leg of its side is missing.
+
+    The seed (Sect. 4.2) gates the hind→front influence by the middle leg's load. An amputated
+    middle leg carries zero load at all times, whereas a present one is unloaded only during its
+    swings; gating by the momentary load would open the channel at every middle-leg swing, so the
+    gate uses the stride-long absence of load, i.e. the presence mask.
+    """
+    return 1.0 - leg_mask[jnp.asarray(legs.MIDDLE_OF_SIDE)]

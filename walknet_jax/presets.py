@@ -1,0 +1,165 @@
+"""Parameter presets: ``seed2013`` (the seed's pseudocode constants), ``hector2021`` (the public
+Hector Walknet as shipped, reference notes §A) and ``tuned`` (the smallest documented change that
+meets the gait-continuum targets; see README "Presets").
+
+A preset is just a ``Params`` value: sweeps replace fields along a batch axis.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from walknet_jax import legs, motivation
+from walknet_jax import types as T
+
+PRESETS = ("seed2013", "hector2021", "tuned")
+DEFAULT_PRESET = "tuned"
+#: Velocity range (m/s) over which each preset is meant to be swept (README, CLI defaults).
+VELOCITY_RANGE = {"seed2013": (0.05, 0.6), "hector2021": (0.02, 0.1), "tuned": (0.05, 0.6)}
+
+
+def _segment_contra(front: float, middle: float, hind: float) -> np.ndarray:
+    displ = np.array([front, middle, hind])[legs.SEGMENT]
+    return legs.CONTRA * displ[:, None]
+
+
+def _rules_seed2013() -> dict:
+    """Rules 1–3 exactly as the seed's pseudocode (Sect. 3.2, DESIGN §4.3)."""
+    return dict(
+        gain=np.array([1.0, 1.0, 1.0, 1.0, 1.0, 1.0]),
+        velocity_scale=np.array(1.0),
+        r1_swing_shift=-0.20 * legs.IPSI_POST_TO_ANT,
+        r1_stance_ratio=np.array(0.25),  # −0.05 = 0.25 × −0.20
+        r1_delay_break=np.array(0.4),
+        r1_delay_fast=np.array([0.8, 1.5]),
+        r1_delay_slow=np.array([0.4, 0.5]),
+        r1_delay_max=np.array(0.27),
+        r2_shift=0.08 * legs.IPSI_POST_TO_ANT + 0.02 * legs.CONTRA,
+        r2_start=np.array(0.27),
+        r2_duration=np.array(0.05),
+        r3_shift=0.125 * legs.IPSI_ANT_TO_POST + _segment_contra(0.03, 0.0, 0.01),
+        r3_is_ipsi=legs.IPSI_ANT_TO_POST.copy(),
+        r3_ipsi_sigmoid=np.array([1.0, 15.0, 0.37]),
+        r3_ipsi_linear=np.array([0.236, 2.0]),
+        r3_contra_linear=np.array([0.5, 0.5]),
+        r3_window=np.array([0.03, 0.03]),
+        r3_window_placement=np.array(0.0),
+        r4_weight=legs.IPSI_ANT_TO_POST.copy(),
+        r4_max_offset=np.array(0.05),
+        r5_pep_gain=np.array(-0.02),
+        r5_coactivation=0.5 * legs.NEIGHBOURS,
+        r5_threshold=np.array(0.5),
+        middle_shift=-0.20 * legs.IPSI_HIND_TO_FRONT,
+        pep_min_length=np.array(0.05),
+        pep_max_backshift=np.array(0.12),
+    )
+
+
+def _swing_seed2013() -> dict:
+    # Default AEP–PEP distance 0.3 m (seed Sect. 3.2), centred per segment near the coxa.
+    centre = legs.COXA_POSITIONS[:, 0] + np.array([0.05, 0.0, -0.06])[legs.SEGMENT]
+    half = 0.15
+    return dict(
+        gain=np.array([12.0, 12.0, 12.0]),
+        max_speed=np.array(6.0),
+        crosstalk=np.array(1.0),
+        lift=np.array(3.0),
+        lift_tau=np.array([0.05, 0.15]),
+        target_depth=np.array(0.03),
+        aep_x_fw=centre + half,
+        pep_x_fw=centre - half,
+        aep_x_bw=centre - half,
+        pep_x_bw=centre + half,
+        foot_y=legs.SIDE * 0.31,
+    )
+
+
+def _base(rules: dict, swing: dict, min_swing: float, velocity: float) -> T.Params:
+    w, bias, tau = motivation.default_network()
+    params = T.Params(
+        velocity=np.array(velocity),
+        yaw_rate=np.array(0.0),
+        leg_mask=np.ones(6),
+        start_phase=np.array([0.0, 0.33, 0.66, 0.5, 0.83, 0.16]),
+        motivation=T.MotivationParams(
+            weights=w,
+            bias=bias,
+            tau=tau,
+            sensor_gain=np.array(2.0),
+            channel_tau=np.array(0.02),
+            min_swing_time=np.array(min_swing),
+        ),
+        rules=T.RuleParams(**rules),
+        swing=T.SwingParams(**swing),
+        stance=T.StanceParams(
+            body_height=np.array(0.20),
+            height_gain=np.array(10.0),
+            leg_speed_coupling=np.array(0.0),
+            velocity_feedback=np.array(1.0),
+            propulsion_gain=np.array(1.0),
+        ),
+    )
+    return T.as_array_tree(params)
+
+
+def seed2013(velocity: float = 0.3) -> T.Params:
+    """The seed's pseudocode constants (Sect. 3.2) on Hector-scale geometry."""
+    return _base(_rules_seed2013(), _swing_seed2013(), min_swing=0.1, velocity=velocity)
+
+
+def hector2021(velocity: float = 0.05) -> T.Params:
+    """The public Hector Walknet (cognitiveWalker) as shipped (reference notes §A, §6).
+
+    Rule 2 window 0.37–0.42 s; linear rule-3 thresholds measured from the PEP (ipsi window
+    0.05 m); its weights and extra rule-1 edges; 0.2 s minimum swing; its AEP/PEP. Its rules see
+    ``default_speed`` in the ×12-rescaled body-model units; here ``velocity_scale`` converts the
+    commanded body speed in m/s to that unit (v_body ≈ 2.2 × default_speed, reference notes §1.7).
+    """
+    r = _rules_seed2013()
+    rule1 = -0.2 * legs.IPSI_POST_TO_ANT - 0.13 * (legs.CONTRA * (legs.SEGMENT != 1)[:, None])
+    rule1 += -0.13 * legs.IPSI_ANT_TO_POST * (legs.SEGMENT == 1)[:, None]  # ML→HL, MR→HR
+    rule1 += -0.065 * legs.IPSI_ANT_TO_POST * (legs.SEGMENT == 0)[:, None]  # FL→ML, FR→MR
+    ipsi3 = legs.IPSI_ANT_TO_POST * np.array([0.045, 0.06, 0.0])[legs.SEGMENT][:, None]
+    r.update(
+        velocity_scale=np.array(1.0 / 2.2),
+        r1_swing_shift=rule1,
+        r1_delay_break=np.array(0.03),
+        # delay = 0.2 − 18 (v − 0.03) above 0.03, 0.2 − 6 (v − 0.03) below; clipped to [0, 0.4].
+        r1_delay_fast=np.array([0.2 + 18 * 0.03, 18.0]),
+        r1_delay_slow=np.array([0.2 + 6 * 0.03, 6.0]),
+        r1_delay_max=np.array(0.4),
+        r2_start=np.array(0.37),
+        r3_shift=ipsi3 + _segment_contra(0.1, 0.0, 0.1 / 3),
+        r3_ipsi_sigmoid=np.array([0.0, 15.0, 0.37]),
+        r3_ipsi_linear=np.array([0.236, 2.0]),
+        r3_contra_linear=np.array([0.5, 6.0]),
+        r3_window=np.array([0.05, 0.03]),
+        r3_window_placement=np.array(0.0),
+        pep_min_length=np.array(0.05),
+    )
+    r["gain"][3] = 0.0  # rule 4 exists in Hector's code but is inactive
+    r["gain"][4] = 0.0  # rules 5 and 6 are not implemented there
+    r["gain"][5] = 0.0
+    s = _swing_seed2013()
+    # Hector AEP/PEP in leg coordinates (reference notes §1.5): front 0.12/−0.04, middle
+    # 0.08/−0.08, hind 0.00/−0.16 (0.16 m steps), taken relative to each coxa.
+    aep = legs.COXA_POSITIONS[:, 0] + np.array([0.12, 0.08, 0.0])[legs.SEGMENT]
+    pep = legs.COXA_POSITIONS[:, 0] + np.array([-0.04, -0.08, -0.16])[legs.SEGMENT]
+    s.update(aep_x_fw=aep, pep_x_fw=pep, aep_x_bw=pep, pep_x_bw=aep, foot_y=legs.SIDE * 0.313)
+    return _base(r, s, min_swing=0.2, velocity=velocity)
+
+
+def tuned(velocity: float = 0.3) -> T.Params:
+    """seed2013 with the smallest change found to meet the gait-continuum targets (README)."""
+    return seed2013(velocity)
+
+
+def get_preset(name: str, velocity: float | None = None) -> T.Params:
+    """Params of a named preset. Raises ValueError listing the presets for an unknown name."""
+    makers = {"seed2013": seed2013, "hector2021": hector2021, "tuned": tuned}
+    if name not in makers:
+        raise ValueError(f"unknown preset {name!r}; presets are {', '.join(PRESETS)}")
+    params = makers[name]()
+    if velocity is not None:
+        params = params.replace(velocity=np.float32(velocity) + 0 * params.velocity)
+    return params

@@ -1,0 +1,178 @@
+"""Coordination rules 1, 2, 3, 5 and the middle-leg influence as PEP shifts (seed Sect. 3.2).
+
+Every rule returns a (6, 6) ``[sender, receiver]`` matrix of PEP shifts in m (> 0: earlier
+lift-off of the receiver, < 0: later); the receiver's total is the column sum. Each channel is
+multiplied by its coordination-channel motivation unit (seed Sect. 3.3) and by the rule's gain.
+Rule 4 (targeting) acts on the AEP and lives in ``target_net.py``.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from walknet_jax import gates
+from walknet_jax.types import Config, RuleParams
+
+
+def delay_1b(v: jnp.ndarray, rules: RuleParams) -> jnp.ndarray:
+    """Rule 1 post-swing delay, s (seed pseudocode).
+
+    ``0.8 − 1.5 v`` if ``v ≥ 0.4`` else ``0.4 − 0.5 v``, clipped to [0, 0.27] (seed2013 values).
+    """
+    fast = rules.r1_delay_fast[0] - rules.r1_delay_fast[1] * v
+    slow = rules.r1_delay_slow[0] - rules.r1_delay_slow[1] * v
+    return jnp.clip(jnp.where(v >= rules.r1_delay_break, fast, slow), 0.0, rules.r1_delay_max)
+
+
+def rule1(swinging, time_in_state, v, rules: RuleParams, cfg: Config):
+    """Rule 1: the sender's swing (and the first delay_1b of its stance) delays the receiver.
+
+    ``IF motivSwing_sender ACTIVE: PEPthresh_receiver −= 0.20``;
+    ``IF motivStance_sender became ACTIVE 0 … delay_1b ago: PEPthresh_receiver −= 0.05``.
+
+    Args:
+        swinging: (6,) sender swing state 0..1.
+        time_in_state: (6,) time since the sender's last swing/stance onset, s.
+        v: () rule velocity, m/s.
+
+    Returns:
+        (6, 6) shifts, m.
+    """
+    early_stance = (1.0 - swinging) * gates.window(
+        time_in_state, 0.0, delay_1b(v, rules), cfg, scale=0.1
+    )
+    active = swinging + rules.r1_stance_ratio * early_stance
+    return rules.r1_swing_shift * active[:, None]
+
+
+def rule2(swinging, time_in_state, rules: RuleParams, cfg: Config):
+    """Rule 2: 0.27–0.32 s after the sender's stance onset the receiver's PEP moves forward.
+
+    ``Ipsilateral: += 0.08; contralateral: += 0.02`` (values in ``r2_shift``).
+
+    Returns:
+        (6, 6) shifts, m.
+    """
+    lo = rules.r2_start
+    active = (1.0 - swinging) * gates.window(time_in_state, lo, lo + rules.r2_duration, cfg, 0.1)
+    return rules.r2_shift * active[:, None]
+
+
+def rule3_thresholds(v, stance_length, rules: RuleParams):
+    """Rule 3 sender positions (distance ahead of the sender's own PEP), m.
+
+    ``thr_ipsi = |AEP − PEP| / (1 + exp(−15 (v − 0.37)))`` and
+    ``thr_contra = |AEP − PEP| · (0.5 + 0.5 v)`` in seed2013 (the sigmoid can be blended with a
+    linear form for the hector2021 preset).
+
+    Args:
+        v: () rule velocity, m/s.
+        stance_length: (6,) sender |AEP − PEP|, m.
+
+    Returns:
+        thr_ipsi (6,), thr_contra (6,), m.
+    """
+    s, k, v0 = rules.r3_ipsi_sigmoid[0], rules.r3_ipsi_sigmoid[1], rules.r3_ipsi_sigmoid[2]
+    lin = rules.r3_ipsi_linear[0] + rules.r3_ipsi_linear[1] * v
+    ipsi = stance_length * (s * jax.nn.sigmoid(k * (v - v0)) + (1.0 - s) * lin)
+    contra = stance_length * (rules.r3_contra_linear[0] + rules.r3_contra_linear[1] * v)
+    return ipsi, contra
+
+
+def rule3(swinging, foot_x, pep_x, aep_x, direction, v, rules: RuleParams, cfg: Config):
+    """Rule 3: the sender's stance position in a window triggers the receiver's swing.
+
+    ``IF motivStance_sender ACTIVE AND legpos_sender IN window(thr): PEPthresh_receiver +=
+    displ``. The position is measured from the sender's PEP (``p = d·(x − PEP)``, the distance
+    still ahead of it), so at higher speed (larger thr) the rule fires earlier in the sender's
+    stance (DESIGN §4.3). The window is ``[thr − w, thr]`` (placement 0) or ``[thr, thr + w]``
+    (placement 1); the seed's text ("[thr, thr=0.03]") is ambiguous.
+
+    Args:
+        swinging: (6,) sender swing state.
+        foot_x: (6,) foot x, body frame, m.
+        pep_x, aep_x: (6,) default PEP / AEP x of the active Target-net memory, m.
+        direction: () +1 forward, −1 backward.
+        v: () rule velocity, m/s.
+
+    Returns:
+        (6, 6) shifts, m.
+    """
+    position = direction * (foot_x - pep_x)
+    thr_ipsi, thr_contra = rule3_thresholds(v, jnp.abs(aep_x - pep_x), rules)
+
+    def in_window(thr, width):
+        lo = thr - width + rules.r3_window_placement * width
+        return gates.window(position, lo, lo + width, cfg, scale=0.01)
+
+    ipsi = in_window(thr_ipsi, rules.r3_window[0])
+    contra = in_window(thr_contra, rules.r3_window[1])
+    stance = 1.0 - swinging
+    active = rules.r3_is_ipsi * ipsi[:, None] + (1.0 - rules.r3_is_ipsi) * contra[:, None]
+    return rules.r3_shift * active * stance[:, None]
+
+
+def rule5(rel_load_signal, swinging, rules: RuleParams):
+    """Rule 5 / load-dependent PEP (Schilling et al. 2007): more load → PEP to the rear.
+
+    The shift acts on the leg's own PEP, so it sits on the diagonal of the (6, 6) matrix.
+
+    Args:
+        rel_load_signal: (6,) load signal relative to the mean load, with coactivation.
+        swinging: (6,) own swing state (no load effect during swing).
+
+    Returns:
+        (6, 6) diagonal shifts, m.
+    """
+    own = rules.r5_pep_gain * jnp.clip(rel_load_signal, -1.0, 2.0) * (1.0 - swinging)
+    return jnp.diag(own)
+
+
+def middle_leg_influence(swinging, rules: RuleParams):
+    """Hind → front influence after middle-leg loss (seed Sect. 4.2), rule-1-like.
+
+    While the ipsilateral hind leg swings, the front leg's PEP moves back (``middle_shift``), so
+    front and hind legs alternate. Its channel is gated by the missing middle leg.
+
+    Returns:
+        (6, 6) shifts, m.
+    """
+    return rules.middle_shift * swinging[:, None]
+
+
+def all_shifts(
+    swinging, time_in_state, foot_x, pep_x, aep_x, direction, velocity, rel_load_signal,
+    rules: RuleParams, cfg: Config,
+):
+    """Per-rule sender→receiver shifts before channel gating, (N_RULES, 6, 6), m.
+
+    Index 3 (rule 4) is zero here: rule 4 moves the AEP, not the PEP.
+    """
+    v = rules.velocity_scale * jnp.abs(velocity)
+    zeros = jnp.zeros((6, 6))
+    return jnp.stack(
+        [
+            rule1(swinging, time_in_state, v, rules, cfg),
+            rule2(swinging, time_in_state, rules, cfg),
+            rule3(swinging, foot_x, pep_x, aep_x, direction, v, rules, cfg),
+            zeros,
+            rule5(rel_load_signal, swinging, rules),
+            middle_leg_influence(swinging, rules),
+        ]
+    )
+
+
+def edge_masks(rules: RuleParams) -> jnp.ndarray:
+    """(N_RULES, 6, 6) 1 where a rule connects sender→receiver (its shift matrix is non-zero)."""
+    nz = lambda m: (jnp.abs(m) > 0).astype(jnp.float32)  # noqa: E731
+    return jnp.stack(
+        [
+            nz(rules.r1_swing_shift),
+            nz(rules.r2_shift),
+            nz(rules.r3_shift),
+            nz(rules.r4_weight),
+            jnp.eye(6),
+            nz(rules.middle_shift),
+        ]
+    )

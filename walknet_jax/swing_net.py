@@ -1,0 +1,76 @@
+"""Swing-nets 1, 2 and 3 (seed Sect. 3.1): joint-velocity controllers toward the AEP.
+
+All three are negative-feedback controllers of α, β, γ toward the joint angles of the swing
+target (AEP x from the Target-net, the default lateral foot position, and a point
+``target_depth`` below the ground so that the foot touches down). They differ in how the leg is
+lifted:
+
+1. β gets crosstalk from α: lift proportional to the protraction velocity (forward only).
+2. β has an antagonistic element: the difference of a fast and a slow low-pass filter of the
+   swing motivation (excitation then delayed inhibition) raises the leg first, then lowers it;
+   independent of α, so it works backward too.
+3. Hector's version: a high-pass filter of the swing motivation drives the β controller.
+
+Velocities saturate at ``max_speed``; the swing duration is then set by the distance to travel
+and roughly independent of walking speed (insects: yes).
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+
+from walknet_jax import kinematics
+from walknet_jax.types import Config, SwingParams
+
+
+def target_angles(aep_target_x: jnp.ndarray, swing: SwingParams, body_height: jnp.ndarray):
+    """(6, 3) joint angles of the swing target (AEP below the ground by ``target_depth``)."""
+    z = -(body_height + swing.target_depth) * jnp.ones(6)
+    target = jnp.stack([aep_target_x, swing.foot_y, z], axis=-1)
+    return kinematics.inverse_kinematics(target)[0]
+
+
+def lift_filters(lift_state: jnp.ndarray, o_swing: jnp.ndarray, swing: SwingParams, dt: float):
+    """Advance the two low-pass filters of the swing motivation, (6, 2) → (6, 2)."""
+    rate = jnp.minimum(dt / swing.lift_tau, 1.0)
+    return lift_state + rate[None, :] * (o_swing[:, None] - lift_state)
+
+
+def swing_velocities(
+    joint_angles: jnp.ndarray,
+    aep_target_x: jnp.ndarray,
+    o_swing: jnp.ndarray,
+    lift_state: jnp.ndarray,
+    direction: jnp.ndarray,
+    swing: SwingParams,
+    body_height: jnp.ndarray,
+    cfg: Config,
+) -> jnp.ndarray:
+    """Desired joint velocities of a swinging leg (before gating by its swing unit), (6, 3).
+
+    Args:
+        joint_angles: (6, 3) current angles, rad.
+        aep_target_x: (6,) swing target x, m.
+        o_swing: (6,) swing unit outputs (drive the lift elements of nets 2 and 3).
+        lift_state: (6, 2) low-pass states of o_swing (fast, slow).
+        direction: () +1 forward, −1 backward (protraction sign for Swing-net 1's crosstalk).
+        swing: Swing-net parameters.
+        body_height: () desired body height, m.
+        cfg: ``cfg.swing_net`` selects the net.
+
+    Returns:
+        (6, 3) rad/s.
+    """
+    error = target_angles(aep_target_x, swing, body_height) - joint_angles
+    qdot = jnp.clip(swing.gain[None, :] * error, -swing.max_speed, swing.max_speed)
+    if cfg.swing_net == 1:
+        # β crosstalk from α: lifts the leg while α protracts (forward walking only).
+        lift = swing.crosstalk * jnp.maximum(direction * qdot[:, 0], 0.0)
+    elif cfg.swing_net == 2:
+        # Antagonistic element: fast excitation minus slow inhibition of the swing motivation.
+        lift = swing.lift * 4.0 * jnp.maximum(lift_state[:, 0] - lift_state[:, 1], 0.0)
+    else:
+        # Hector: rectified high-pass filter of the swing motivation (τ = lift_tau[0]).
+        lift = swing.lift * jnp.maximum(o_swing - lift_state[:, 0], 0.0)
+    qdot = qdot.at[:, 1].add(lift)
+    return jnp.clip(qdot, -swing.max_speed, swing.max_speed)
