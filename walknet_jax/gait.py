@@ -30,6 +30,8 @@ Definitions (all times in s, phases in cycles, 0..1):
 
 from __future__ import annotations
 
+from itertools import permutations
+
 import numpy as np
 import pandas as pd
 
@@ -87,12 +89,10 @@ def swing_onsets(swinging, dt: float, *, leg_mask=None) -> list[np.ndarray]:
     """Swing-onset (lift-off) times per leg.
 
     Args:
-        swinging: (T, 6) 0/1 swing record.
-        dt: sample interval (s).
-        leg_mask: optional (6,) presence mask; absent legs get no onsets.
+        swinging: (T, 6) 0/1 swing record; dt: sample interval (s); leg_mask: (6,) presence.
 
     Returns:
-        List of 6 float arrays of onset times (s), rising edges 0→1, ascending.
+        List of 6 ascending arrays of onset times (s), rising edges 0→1; empty for absent legs.
     """
     sw, _ = _prep(swinging, leg_mask)
     return [i * dt for i in _edges(sw, 1)]
@@ -148,12 +148,10 @@ def delays(
     """Delay from each swing onset of ``sender`` (≥ transient) to the next receiver swing onset.
 
     Args:
-        swinging: (T, 6) swing record; dt: sample interval (s).
-        sender, receiver: leg index 0..5 or name (``'L3'``).
+        swinging: (T, 6) record; dt: sample interval (s); sender, receiver: index or ``'L3'``.
 
     Returns:
-        (n,) delays (s), one per sender onset that is followed by a receiver onset; empty if
-        either leg is absent.
+        (n,) delays (s), one per sender onset followed by a receiver onset; empty if absent.
     """
     s, r = _leg(sender), _leg(receiver)
     on = swing_onsets(swinging, dt, leg_mask=leg_mask)
@@ -227,14 +225,12 @@ def legs_down_histogram(swinging, dt, *, leg_mask=None, transient=DEFAULT_TRANSI
 
 def gait_class(frac_3down, frac_4down, frac_5down, *, n_steps=None, threshold=GAIT_FRACTION):
     """Gait label from legs-down fractions: wave / tetrapod / tripod / irregular (module doc)."""
-    if not np.isfinite([frac_3down, frac_4down, frac_5down]).all():
+    f = (frac_5down, frac_4down, frac_3down)
+    if not np.isfinite(f).all():
         return "undefined"
-    if n_steps is not None and n_steps == 0:
-        return "standing"
-    for name, f in (("wave", frac_5down), ("tetrapod", frac_4down), ("tripod", frac_3down)):
-        if f >= threshold:
-            return name
-    return "irregular"
+    names = ("wave", "tetrapod", "tripod")
+    best = next((n for n, x in zip(names, f) if x >= threshold), "irregular")
+    return "standing" if n_steps == 0 else best
 
 
 def gait_from_delay_ratio(delay31_s, period_s) -> str:
@@ -318,12 +314,10 @@ def coupling_efficacy(
 def coupling_matrix(swinging, dt, **kw) -> np.ndarray:
     """(6, 6) coupling efficacy indexed ``[sender, receiver]`` (NaN diagonal); ``kw`` as
     :func:`coupling_efficacy`."""
-    return np.array(
-        [
-            [coupling_efficacy(swinging, dt, s, r, **kw) if s != r else np.nan for r in range(6)]
-            for s in range(6)
-        ]
-    )
+    m = np.full((N_LEGS, N_LEGS), np.nan)
+    for s, r in permutations(range(N_LEGS), 2):
+        m[s, r] = coupling_efficacy(swinging, dt, s, r, **kw)
+    return m
 
 
 def body_speed(body_x, dt, *, transient=DEFAULT_TRANSIENT) -> float:
@@ -358,13 +352,12 @@ def summarize(
         bool; diverged: bool; transient: s discarded before statistics.
 
     Returns:
-        dict with ``period_s, swing_s, stance_s, duty`` (pooled medians over legs and cycles),
-        ``delay31_s, delay32_s, delay21_s`` (pooled medians), ``phase_L2 … phase_R3`` (circular
-        means vs L1), ``tcs, frac_3down, frac_4down, frac_5down, speed_mps, fell, diverged`` and
-        extras: ``phase_R_*`` resultant lengths, ``tripod_distance, tetrapod_distance,
-        wave_distance`` (cycles), ``gait_class``, ``gait_class_delay``, ``n_steps``,
-        ``frac_6down``, ``legs_down_mean``, ``stability_min_m``, ``stability_mean_m``,
-        ``frac_unstable``.
+        dict: ``period_s, swing_s, stance_s, duty`` and ``delay31_s, delay32_s, delay21_s``
+        (medians pooled over legs/sides and cycles), ``phase_L2 … phase_R3`` (circular means vs
+        L1), ``tcs, frac_3down, frac_4down, frac_5down, speed_mps, fell, diverged``; extras
+        ``phase_R_*`` (resultant lengths), ``tripod/tetrapod/wave_distance`` (cycles),
+        ``gait_class, gait_class_delay, n_steps, frac_6down, legs_down_mean, stability_min_m,
+        stability_mean_m, frac_unstable``.
     """
     kw = {"leg_mask": leg_mask, "transient": transient}
     cyc = [c for c in step_cycles(swinging, dt, **kw) if c.size]
@@ -378,8 +371,7 @@ def summarize(
         out[f"delay{which}_s"] = _median([pooled_delays(swinging, dt, which, **kw)])
     stats = [circular_stats(p) for p in relative_phases(swinging, dt, **kw)]
     mean_phase = np.array([m for m, _ in stats])
-    for k in range(1, N_LEGS):
-        out[f"phase_{LEG_NAMES[k]}"] = float(mean_phase[k])
+    out |= {f"phase_{n}": mean_phase[k] for k, n in enumerate(LEG_NAMES) if k}
     out["tcs"] = tcs(swinging, dt, **kw)
     hist = legs_down_histogram(swinging, dt, **kw)
     for n in (3, 4, 5):
@@ -388,22 +380,19 @@ def summarize(
     out["fell"] = bool(np.any(np.asarray(fell))) if fell is not None else False
     out["diverged"] = bool(np.any(np.asarray(diverged)))
     # extras
-    for k in range(1, N_LEGS):
-        out[f"phase_R_{LEG_NAMES[k]}"] = stats[k][1]
+    out |= {f"phase_R_{n}": stats[k][1] for k, n in enumerate(LEG_NAMES) if k}
     out["tripod_distance"] = pattern_distance(mean_phase, TRIPOD_PATTERN)
     tetra = [pattern_distance(mean_phase, p) for p in TETRAPOD_PATTERNS]
     out["tetrapod_distance"] = float(np.nanmin(tetra)) if np.isfinite(tetra).any() else np.nan
     out["wave_distance"] = pattern_distance(mean_phase, WAVE_PATTERN)
     out["n_steps"] = int(sum(c.shape[0] for c in cyc))
-    out["gait_class"] = gait_class(
-        out["frac_3down"], out["frac_4down"], out["frac_5down"], n_steps=out["n_steps"]
-    )
+    fr = [out[f"frac_{n}down"] for n in (3, 4, 5)]
+    out["gait_class"] = gait_class(*fr, n_steps=out["n_steps"])
     out["gait_class_delay"] = gait_from_delay_ratio(out["delay31_s"], out["period_s"])
     out["frac_6down"] = float(hist[6])
     out["legs_down_mean"] = float(np.dot(hist, np.arange(N_LEGS + 1)))
-    sm = np.asarray([] if stability_margin is None else stability_margin, float)[
-        _first(transient, dt) :
-    ]
+    sm = np.asarray([] if stability_margin is None else stability_margin, float)
+    sm = sm[_first(transient, dt) :]
     sm = sm[np.isfinite(sm)]
     vals = (sm.min(), sm.mean(), (sm < 0).mean()) if sm.size else (np.nan,) * 3
     for key, v in zip(("stability_min_m", "stability_mean_m", "frac_unstable"), vals):
@@ -432,17 +421,10 @@ def summarize_batch(
     mask = np.broadcast_to(np.ones(N_LEGS) if leg_mask is None else leg_mask, (n, N_LEGS))
     div = np.broadcast_to(np.asarray(False if diverged is None else diverged, bool), (n,))
     per = {k: np.asarray(v) for k, v in per_run.items() if v is not None}
-    rows = [
-        summarize(
-            sw[b],
-            dt,
-            leg_mask=mask[b],
-            diverged=bool(div[b]),
-            transient=transient,
-            **{k: v[b] for k, v in per.items()},
-        )
-        for b in range(n)
-    ]
+    rows = []
+    for b in range(n):
+        one = {k: v[b] for k, v in per.items()} | {"transient": transient}
+        rows.append(summarize(sw[b], dt, leg_mask=mask[b], diverged=div[b], **one))
     df = pd.DataFrame(rows)
     df.index.name = "run"
     return df
