@@ -113,7 +113,7 @@ def step_cycles(swinging, dt, *, leg_mask=None, transient=DEFAULT_TRANSIENT) -> 
     sw, _ = _prep(swinging, leg_mask)
     out = []
     for up, down in zip(_edges(sw, 1), _edges(sw, -1)):
-        up = up[up * dt >= transient - 1e-9]
+        up = up[up >= _first(transient, dt)]
         if up.size < 2:
             out.append(np.zeros((0, 3)))
             continue
@@ -154,11 +154,11 @@ def delays(
         (n,) delays (s), one per sender onset followed by a receiver onset; empty if absent.
     """
     s, r = _leg(sender), _leg(receiver)
-    on = swing_onsets(swinging, dt, leg_mask=leg_mask)
-    ts, tr = on[s][on[s] >= transient - 1e-9], on[r]
-    j = np.searchsorted(tr, ts + 1e-9 * dt, side="right")  # strictly later
+    on = _edges(_prep(swinging, leg_mask)[0], 1)  # sample indices: exact arithmetic
+    ts, tr = on[s][on[s] >= _first(transient, dt)], on[r]
+    j = np.searchsorted(tr, ts, side="right")  # strictly later
     ok = j < tr.size
-    return tr[j[ok]] - ts[ok]
+    return (tr[j[ok]] - ts[ok]) * dt
 
 
 def pooled_delays(swinging, dt, which="31", **kw) -> np.ndarray:
@@ -173,12 +173,12 @@ def relative_phases(swinging, dt, *, ref=0, leg_mask=None, transient=DEFAULT_TRA
         List of 6 arrays of phases in [0, 1) (cycles), one per onset at or after ``transient``
         that lies inside a complete reference cycle; all empty if the reference leg is absent.
     """
-    on = swing_onsets(swinging, dt, leg_mask=leg_mask)
+    on = _edges(_prep(swinging, leg_mask)[0], 1)  # sample indices: exact ratios
     r = on[_leg(ref)]
     out = []
     for t in on:
-        t = t[t >= transient - 1e-9]
-        j = np.searchsorted(r, t + 1e-9 * dt, side="right") - 1
+        t = t[t >= _first(transient, dt)]
+        j = np.searchsorted(r, t, side="right") - 1
         ok = (j >= 0) & (j + 1 < r.size)
         j, t = j[ok], t[ok]
         out.append(np.mod((t - r[j]) / (r[j + 1] - r[j]), 1.0))
@@ -255,7 +255,7 @@ def tcs_episodes(swinging, dt, *, leg_mask=None, transient=DEFAULT_TRANSIENT) ->
         grp = sw[:, list(legs)]
         all3 = np.concatenate([[0], np.cumsum(grp.all(axis=1))])
         for a, b in zip(*_runs(grp.any(axis=1))):
-            if a == 0 or b == sw.shape[0] or a * dt < transient - 1e-9:
+            if a == 0 or b == sw.shape[0] or a < _first(transient, dt):
                 continue
             rows.append((g, a * dt, b * dt, (all3[b] - all3[a]) / (b - a)))
     return np.asarray(rows, float).reshape(-1, 4)
