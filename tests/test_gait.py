@@ -118,6 +118,19 @@ def test_delay_helpers():
     np.testing.assert_allclose(d, 0.4)
     pooled = gait.pooled_delays(WAVE, DT, "31")
     assert pooled.size == 2 * d.size
+    np.testing.assert_allclose(gait.pooled_delays(WAVE, DT, "31", chain=True), 0.4)
+    np.testing.assert_allclose(gait.delays(TRIPOD, DT, 2, 0, via=[1]), 1.0)
+    np.testing.assert_allclose(gait.pooled_delays(WAVE, DT, "32", chain=True), 0.2)
+
+
+def test_chained_delay31_is_robust_for_a_jittered_tripod():
+    sw = TRIPOD.copy()
+    sw[:, 0] = np.roll(sw[:, 0], -2)  # L1 lifts 20 ms before L3: direct delay 3-1 ≈ 0.98 s
+    sw[:, 3] = np.roll(sw[:, 3], 2)  # R1 lifts 20 ms after R3: direct delay 3-1 ≈ 0.02 s
+    direct = gait.pooled_delays(sw, DT, "31")
+    assert set(np.round(direct, 2)) == {0.02, 0.98}
+    s = gait.summarize(sw, DT)
+    assert s["delay31_chain_s"] == pytest.approx(1.0, abs=0.03)
 
 
 def test_all_stance_and_degenerate_records_return_nan():
@@ -196,6 +209,8 @@ def test_coupling_efficacy():
     mask = np.ones(6)
     mask[1] = 0
     assert np.isnan(gait.coupling_efficacy(WAVE, DT, 2, 1, leg_mask=mask))
+    with pytest.raises(ValueError):
+        gait.coupling_efficacy(WAVE, DT, 2, 1, sender_event="lift")
 
 
 def test_speed_stability_flags():

@@ -114,9 +114,6 @@ def step_cycles(swinging, dt, *, leg_mask=None, transient=DEFAULT_TRANSIENT) -> 
     out = []
     for up, down in zip(_edges(sw, 1), _edges(sw, -1)):
         up = up[up >= _first(transient, dt)]
-        if up.size < 2:
-            out.append(np.zeros((0, 3)))
-            continue
         td = down[np.searchsorted(down, up[:-1], side="right")]  # a fall lies between two rises
         out.append(np.stack([up[:-1], td, up[1:]], axis=1) * dt)
     return out
@@ -142,28 +139,33 @@ def duty_factors(swinging, dt, **kw) -> list[np.ndarray]:
     return [(c[:, 2] - c[:, 1]) / (c[:, 2] - c[:, 0]) for c in step_cycles(swinging, dt, **kw)]
 
 
-def delays(
-    swinging, dt, sender, receiver, *, leg_mask=None, transient=DEFAULT_TRANSIENT
-) -> np.ndarray:
+def delays(swinging, dt, sender, receiver, *, via=(), leg_mask=None, transient=DEFAULT_TRANSIENT):
     """Delay from each swing onset of ``sender`` (≥ transient) to the next receiver swing onset.
 
     Args:
         swinging: (T, 6) record; dt: sample interval (s); sender, receiver: index or ``'L3'``.
+        via: legs to pass through first (``via=('L2',)``: hind onset → next middle onset →
+            next front onset), which follows the metachronal wave and so keeps a jittered
+            tripod's delay 3-1 near one period instead of splitting it between ~0 and ~period.
 
     Returns:
         (n,) delays (s), one per sender onset followed by a receiver onset; empty if absent.
     """
-    s, r = _leg(sender), _leg(receiver)
     on = _edges(_prep(swinging, leg_mask)[0], 1)  # sample indices: exact arithmetic
-    ts, tr = on[s][on[s] >= _first(transient, dt)], on[r]
-    j = np.searchsorted(tr, ts, side="right")  # strictly later
-    ok = j < tr.size
-    return (tr[j[ok]] - ts[ok]) * dt
+    start = t = on[_leg(sender)][on[_leg(sender)] >= _first(transient, dt)]
+    for leg in [*np.atleast_1d(via), receiver]:
+        nxt = on[_leg(leg)]
+        j = np.searchsorted(nxt, t, side="right")  # strictly later
+        start, t = start[j < nxt.size], nxt[j[j < nxt.size]]
+    return (t - start) * dt
 
 
-def pooled_delays(swinging, dt, which="31", **kw) -> np.ndarray:
-    """Ipsilateral delay ``'31'`` (hind→front), ``'32'`` or ``'21'``, both sides pooled (s)."""
-    return np.concatenate([delays(swinging, dt, a, b, **kw) for a, b in DELAY_PAIRS[which]])
+def pooled_delays(swinging, dt, which="31", *, chain=False, **kw) -> np.ndarray:
+    """Ipsilateral delay ``'31'`` (hind→front), ``'32'`` or ``'21'``, both sides pooled (s);
+    ``chain=True`` routes delay 3-1 through the middle leg (see :func:`delays`)."""
+    via = [(a - 1,) if chain and which == "31" else () for a, _ in DELAY_PAIRS[which]]
+    pairs = zip(DELAY_PAIRS[which], via)
+    return np.concatenate([delays(swinging, dt, a, b, via=v, **kw) for (a, b), v in pairs])
 
 
 def relative_phases(swinging, dt, *, ref=0, leg_mask=None, transient=DEFAULT_TRANSIENT):
@@ -293,6 +295,8 @@ def coupling_efficacy(
     Returns:
         p_obs − mean p_shuf in [−1, 1]; NaN if a leg is absent or there is no usable event.
     """
+    if sender_event not in ("stance", "swing"):
+        raise ValueError(f"sender_event must be 'stance' or 'swing', got {sender_event!r}")
     s, r = _leg(sender), _leg(receiver)
     _, mask = _prep(swinging, leg_mask)
     ev = (stance_onsets if sender_event == "stance" else swing_onsets)(swinging, dt)[s]
@@ -356,7 +360,7 @@ def summarize(
         (medians pooled over legs/sides and cycles), ``phase_L2 … phase_R3`` (circular means vs
         L1), ``tcs, frac_3down, frac_4down, frac_5down, speed_mps, fell, diverged``; extras
         ``phase_R_*`` (resultant lengths), ``tripod/tetrapod/wave_distance`` (cycles),
-        ``gait_class, gait_class_delay, n_steps, frac_6down, legs_down_mean, stability_min_m,
+        ``gait_class, gait_class_delay, n_steps, delay31_chain_s, frac_6down, legs_down_mean, stability_min_m,
         stability_mean_m, frac_unstable``.
     """
     kw = {"leg_mask": leg_mask, "transient": transient}
@@ -369,6 +373,7 @@ def summarize(
     }
     for which in DELAY_PAIRS:
         out[f"delay{which}_s"] = _median([pooled_delays(swinging, dt, which, **kw)])
+    chain31 = _median([pooled_delays(swinging, dt, "31", chain=True, **kw)])
     stats = [circular_stats(p) for p in relative_phases(swinging, dt, **kw)]
     mean_phase = np.array([m for m, _ in stats])
     out |= {f"phase_{n}": mean_phase[k] for k, n in enumerate(LEG_NAMES) if k}
@@ -389,6 +394,7 @@ def summarize(
     fr = [out[f"frac_{n}down"] for n in (3, 4, 5)]
     out["gait_class"] = gait_class(*fr, n_steps=out["n_steps"])
     out["gait_class_delay"] = gait_from_delay_ratio(out["delay31_s"], out["period_s"])
+    out["delay31_chain_s"] = chain31
     out["frac_6down"] = float(hist[6])
     out["legs_down_mean"] = float(np.dot(hist, np.arange(N_LEGS + 1)))
     sm = np.asarray([] if stability_margin is None else stability_margin, float)
@@ -425,6 +431,4 @@ def summarize_batch(
     for b in range(n):
         one = {k: v[b] for k, v in per.items()} | {"transient": transient}
         rows.append(summarize(sw[b], dt, leg_mask=mask[b], diverged=div[b], **one))
-    df = pd.DataFrame(rows)
-    df.index.name = "run"
-    return df
+    return pd.DataFrame(rows).rename_axis("run")

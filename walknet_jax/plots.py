@@ -11,7 +11,9 @@ constant hind→front delay, the gait is set by the ratio r = delay 3-1 / period
 1 for the tripod (front leg lifts one period after the hind leg, the diagonal delay = period),
 2/3 for the tetrapod and 1/3 for the 6-leg wave; the shaded wedges are bounded midway between
 them: wave r < 1/2, tetrapod 1/2 ≤ r < 5/6, tripod 5/6 ≤ r ≤ 1 (``gait.WAVE_MAX_RATIO``,
-``gait.TETRAPOD_MAX_RATIO``). Points above the diagonal mean the front leg skipped a step.
+``gait.TETRAPOD_MAX_RATIO``). Points above the diagonal mean the front leg skipped a step. For
+jittered tripods the direct delay 3-1 (``delay31_s``) can flip between ~0 and ~period; the summary
+column ``delay31_chain_s`` (hind → middle → front) avoids that and can be plotted instead.
 """
 
 from __future__ import annotations
