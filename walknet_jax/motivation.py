@@ -124,8 +124,10 @@ def command_inputs(velocity: jnp.ndarray, leg_mask: jnp.ndarray, stand_below: fl
     walking = (jnp.abs(velocity) > stand_below).astype(jnp.float32)
     fwd = (velocity >= 0).astype(jnp.float32)
     inp = jnp.zeros(T.N_UNITS)
-    inp = inp.at[T.WALK].set(walking).at[T.STAND].set(1.0 - walking)
-    inp = inp.at[T.FORWARD].set(fwd).at[T.BACKWARD].set(1.0 - fwd)
+    # ±1 command inputs: strong enough to switch a self-exciting WTA pair, weaker than its
+    # saturated self-excitation plus mutual inhibition, so a switch takes a few τ.
+    inp = inp.at[T.WALK].set(2 * walking - 1).at[T.STAND].set(1 - 2 * walking)
+    inp = inp.at[T.FORWARD].set(2 * fwd - 1).at[T.BACKWARD].set(1 - 2 * fwd)
     legs = T.N_GLOBAL_UNITS + T.LEG * 6 + jnp.arange(6)
     return inp.at[legs].set(-5.0 * (1.0 - leg_mask))
 

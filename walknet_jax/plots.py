@@ -328,3 +328,28 @@ def legs_down_histogram(hist, *, labels=None, title=None, ax=None, path=None) ->
         ax.legend(fontsize=8, loc="upper left")
     ax.set_title(title or "Legs on the ground")
     return _save(fig, path)
+
+
+def amputation_matrix(walk_fraction, *, title=None, ax=None, path=None) -> Figure:
+    """Heat map of the fraction of runs that walk, amputation mask × commanded velocity.
+
+    Args:
+        walk_fraction: pandas DataFrame indexed by mask name (``''`` = intact, ``'L2+R3'``) with
+            one column per velocity (m/s), values 0..1.
+        title, ax, path: as in :func:`footfall_diagram`.
+
+    Returns:
+        The Figure.
+    """
+    values = np.asarray(walk_fraction.to_numpy(), float)
+    rows = [name if name else "intact" for name in walk_fraction.index.astype(str)]
+    cols = [f"{float(c):.2f}" for c in walk_fraction.columns]
+    fig, ax = _axes(ax, (1.6 + 0.45 * len(cols), 1.2 + 0.25 * len(rows)))
+    image = ax.imshow(values, vmin=0.0, vmax=1.0, cmap="viridis", aspect="auto")
+    ax.set_xticks(range(len(cols)), cols, rotation=90, fontsize=7)
+    ax.set_yticks(range(len(rows)), rows, fontsize=7)
+    ax.set_xlabel("commanded velocity (m/s)")
+    ax.set_ylabel("amputated legs")
+    fig.colorbar(image, ax=ax, label="fraction of runs that walk (–)")
+    ax.set_title(title or "Walking after amputation")
+    return _save(fig, path)

@@ -1,0 +1,161 @@
+"""Coordination rules 1–4 against hand-computed cases from the seed's pseudocode (Sect. 3.2)."""
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from walknet_jax import legs, rules, target_net
+from walknet_jax.legs import leg_index as I
+from walknet_jax.types import Config
+
+CFG = Config()
+
+
+def _state(swinging=(), time_in_state=1.0):
+    sw = np.zeros(6)
+    for name in swinging:
+        sw[I(name)] = 1.0
+    return jnp.asarray(sw), jnp.full(6, time_in_state)
+
+
+@pytest.mark.parametrize("v, expected", [(0.1, 0.27), (0.45, 0.125), (0.6, 0.0), (0.3, 0.25)])
+def test_delay_1b(seed_params, v, expected):
+    assert float(rules.delay_1b(jnp.float32(v), seed_params.rules)) == pytest.approx(expected, abs=1e-6)
+
+
+def test_rule1_swing_shift_and_topology(seed_params):
+    for sender, receiver in [("L2", "L1"), ("L3", "L2"), ("R2", "R1"), ("R3", "R2")]:
+        sw, t = _state([sender])
+        shift = np.asarray(rules.rule1(sw, t, 0.1, seed_params.rules, CFG))
+        expected = np.zeros((6, 6))
+        expected[I(sender), I(receiver)] = -0.20
+        np.testing.assert_allclose(shift, expected, atol=1e-7)
+    # Front legs send nothing (no anterior receiver).
+    sw, t = _state(["L1", "R1"])
+    assert np.all(np.asarray(rules.rule1(sw, t, 0.1, seed_params.rules, CFG)) == 0)
+
+
+def test_rule1_post_swing_delay(seed_params):
+    r = seed_params.rules
+    sw = jnp.zeros(6)
+    # v = 0.1 → delay_1b = 0.27 s: −0.05 at 0.1 s after stance onset, nothing at 0.3 s.
+    inside = np.asarray(rules.rule1(sw, jnp.full(6, 0.10), 0.1, r, CFG))
+    outside = np.asarray(rules.rule1(sw, jnp.full(6, 0.30), 0.1, r, CFG))
+    assert inside[I("L2"), I("L1")] == pytest.approx(-0.05, abs=1e-7)
+    assert inside[I("R3"), I("R2")] == pytest.approx(-0.05, abs=1e-7)
+    assert np.all(outside == 0)
+    # v = 0.45 → delay 0.125 s: 0.1 s inside, 0.13 s outside.
+    assert np.asarray(rules.rule1(sw, jnp.full(6, 0.10), 0.45, r, CFG))[1, 0] == pytest.approx(-0.05)
+    assert np.asarray(rules.rule1(sw, jnp.full(6, 0.13), 0.45, r, CFG))[1, 0] == 0
+    # v = 0.6 → delay 0: never.
+    assert np.all(np.asarray(rules.rule1(sw, jnp.full(6, 0.0), 0.6, r, CFG)) == 0)
+
+
+@pytest.mark.parametrize("t, active", [(0.26, False), (0.27, True), (0.30, True), (0.319, True),
+                                       (0.33, False)])
+def test_rule2_window_and_values(seed_params, t, active):
+    sw, tt = _state([], time_in_state=t)
+    shift = np.asarray(rules.rule2(sw, tt, seed_params.rules, CFG))
+    expected = np.zeros((6, 6))
+    if active:
+        for s, k in [("L2", "L1"), ("L3", "L2"), ("R2", "R1"), ("R3", "R2")]:
+            expected[I(s), I(k)] = 0.08
+        for s, k in [("L1", "R1"), ("L2", "R2"), ("L3", "R3"), ("R1", "L1"), ("R2", "L2"), ("R3", "L3")]:
+            expected[I(s), I(k)] = 0.02
+    np.testing.assert_allclose(shift, expected, atol=1e-7)
+
+
+def test_rule2_silent_while_sender_swings(seed_params):
+    sw, tt = _state(list(legs.LEG_NAMES), time_in_state=0.3)
+    assert np.all(np.asarray(rules.rule2(sw, tt, seed_params.rules, CFG)) == 0)
+
+
+@pytest.mark.parametrize("v", [0.2, 0.5])
+def test_rule3_thresholds(seed_params, v):
+    length = jnp.full(6, 0.3)
+    ipsi, contra = rules.rule3_thresholds(jnp.float32(v), length, seed_params.rules)
+    np.testing.assert_allclose(ipsi, 0.3 / (1 + np.exp(-15 * (v - 0.37))), rtol=1e-5)
+    np.testing.assert_allclose(contra, 0.3 * (0.5 + 0.5 * v), rtol=1e-5)
+    # Hand values: v = 0.2 → 0.0217 / 0.18 m; v = 0.5 → 0.2626 / 0.225 m.
+    hand = {0.2: (0.02173, 0.18), 0.5: (0.26262, 0.225)}[v]
+    assert float(ipsi[0]) == pytest.approx(hand[0], abs=2e-4)
+    assert float(contra[0]) == pytest.approx(hand[1], abs=1e-6)
+
+
+def _rule3_at(params, v, offset_from_thr, kind, placement=0.0):
+    r = params.rules.replace(r3_window_placement=jnp.float32(placement))
+    sw = params.swing
+    length = jnp.abs(sw.aep_x_fw - sw.pep_x_fw)
+    ipsi, contra = rules.rule3_thresholds(jnp.float32(v), length, r)
+    thr = ipsi if kind == "ipsi" else contra
+    foot_x = sw.pep_x_fw + thr + offset_from_thr
+    return np.asarray(
+        rules.rule3(jnp.zeros(6), foot_x, sw.pep_x_fw, sw.aep_x_fw, 1.0, jnp.float32(v), r, CFG)
+    )
+
+
+@pytest.mark.parametrize("v", [0.2, 0.5])
+def test_rule3_window_placement(seed_params, v):
+    # Placement 0: window [thr − 0.03, thr]; placement 1: [thr, thr + 0.03].
+    inside0 = _rule3_at(seed_params, v, -0.01, "ipsi", 0.0)
+    outside0 = _rule3_at(seed_params, v, +0.01, "ipsi", 0.0)
+    inside1 = _rule3_at(seed_params, v, +0.01, "ipsi", 1.0)
+    assert inside0[I("L1"), I("L2")] == pytest.approx(0.125)
+    assert outside0[I("L1"), I("L2")] == 0.0
+    assert inside1[I("L1"), I("L2")] == pytest.approx(0.125)
+    assert _rule3_at(seed_params, v, -0.04, "ipsi", 0.0)[I("L1"), I("L2")] == 0.0
+
+
+def test_rule3_displacements_and_topology(seed_params):
+    ipsi = _rule3_at(seed_params, 0.5, -0.01, "ipsi")
+    expected_ipsi = {("L1", "L2"), ("L2", "L3"), ("R1", "R2"), ("R2", "R3")}
+    for s in range(6):
+        for k in range(6):
+            if (legs.LEG_NAMES[s], legs.LEG_NAMES[k]) in expected_ipsi:
+                assert ipsi[s, k] == pytest.approx(0.125)
+            elif legs.IPSI_ANT_TO_POST[s, k] or legs.IPSI_POST_TO_ANT[s, k]:
+                assert ipsi[s, k] == 0.0
+    contra = _rule3_at(seed_params, 0.5, -0.01, "contra")
+    for s, k, d in [("L1", "R1", 0.03), ("R1", "L1", 0.03), ("L2", "R2", 0.0), ("R2", "L2", 0.0),
+                    ("L3", "R3", 0.01), ("R3", "L3", 0.01)]:
+        assert contra[I(s), I(k)] == pytest.approx(d)
+    # Rule 3 needs the sender in stance.
+    sw = seed_params.swing
+    v = jnp.float32(0.5)
+    thr = rules.rule3_thresholds(v, jnp.abs(sw.aep_x_fw - sw.pep_x_fw), seed_params.rules)[0]
+    swinging = rules.rule3(jnp.ones(6), sw.pep_x_fw + thr - 0.01, sw.pep_x_fw, sw.aep_x_fw, 1.0,
+                           v, seed_params.rules, CFG)
+    assert np.all(np.asarray(swinging) == 0)
+
+
+def test_rule_topologies(seed_params):
+    r = seed_params.rules
+    np.testing.assert_array_equal(np.asarray(r.r1_swing_shift) != 0, legs.IPSI_POST_TO_ANT > 0)
+    np.testing.assert_array_equal(
+        np.asarray(r.r2_shift) != 0, (legs.IPSI_POST_TO_ANT + legs.CONTRA) > 0
+    )
+    expected3 = (legs.IPSI_ANT_TO_POST + legs.CONTRA * (legs.SEGMENT != 1)[:, None]) > 0
+    np.testing.assert_array_equal(np.asarray(r.r3_shift) != 0, expected3)
+    np.testing.assert_array_equal(np.asarray(r.r4_weight) != 0, legs.IPSI_ANT_TO_POST > 0)
+
+
+def test_rule4_target(seed_params):
+    sw, r = seed_params.swing, seed_params.rules
+    aep, pep = sw.aep_x_fw, sw.pep_x_fw
+    mid = 0.5 * (aep + pep)
+    channel = jnp.ones((6, 6))
+    # Senders at mid-stance → every receiver aims at its default AEP.
+    np.testing.assert_allclose(target_net.rule4_target(mid, aep, pep, channel, r), aep, atol=1e-6)
+    # L1 2 cm ahead of its mid-stance → L2's target 2 cm ahead; L3 follows L2 (still mid).
+    foot = mid.at[I("L1")].add(0.02)
+    target = np.asarray(target_net.rule4_target(foot, aep, pep, channel, r))
+    assert target[I("L2")] == pytest.approx(float(aep[I("L2")]) + 0.02, abs=1e-6)
+    assert target[I("L1")] == pytest.approx(float(aep[I("L1")]), abs=1e-6)  # front: default
+    assert target[I("L3")] == pytest.approx(float(aep[I("L3")]), abs=1e-6)
+    # Large offsets are clipped to r4_max_offset; a closed channel gives the default AEP.
+    far = mid.at[I("R1")].add(0.2)
+    assert np.asarray(target_net.rule4_target(far, aep, pep, channel, r))[I("R2")] == pytest.approx(
+        float(aep[I("R2")]) + 0.05, abs=1e-6
+    )
+    closed = target_net.rule4_target(far, aep, pep, jnp.zeros((6, 6)), r)
+    np.testing.assert_allclose(closed, aep, atol=1e-6)
