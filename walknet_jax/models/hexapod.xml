@@ -21,94 +21,94 @@
           friction="1.0 0.005 0.0001" rgba="0.8 0.8 0.8 1"/>
     <body name="torso" pos="0 0 0.22">
       <freejoint name="root"/>
-      <inertial pos="0 0 0.05" mass="6.4" diaginertia="0.0157867 0.266667 0.271787"/>
+      <inertial pos="0 0 0.05" mass="6.4" diaginertia="0.0157866667 0.266666667 0.271786667"/>
       <geom name="torso" type="capsule" fromto="-0.27 0 0.05 0.408 0 0.05"
             size="0.04" mass="0" rgba="0.4 0.3 0.2 1"/>
       <site name="imu" pos="0 0 0" size="0.01"/>
-    <body name="L1_coxa" pos="0.358 0.07 0" quat="0.766044 0 0 0.642788">
-      <joint name="L1_alpha" axis="0 0 -1" range="-0.8 1.4"/>
-      <geom name="L1_coxa" class="segment" fromto="0 0 0 0.03 0 0" size="0.025" mass="0.4"/>
-      <body name="L1_femur" pos="0.03 0 0">
-        <joint name="L1_beta" axis="0 -1 0" range="-1.6 1.6"/>
-        <geom name="L1_femur" class="segment" fromto="0 0 0 0.26 0 0" size="0.015" mass="0.05"/>
-        <body name="L1_tibia" pos="0.26 0 0" quat="0.707107 0 0.707107 0">
-          <joint name="L1_gamma" axis="0 -1 0" range="-1.2 1.2"/>
-          <geom name="L1_tibia" class="segment" fromto="0 0 0 0.3 0 0" size="0.012" mass="0.45"/>
-          <geom name="L1_foot" class="foot" pos="0.3 0 0"/>
-          <site name="L1_foot" pos="0.3 0 0" size="0.005"/>
+      <body name="L1_coxa" pos="0.358 0.07 0" quat="0.766044443 0 0 0.64278761">
+        <joint name="L1_alpha" axis="0 0 -1" range="-0.8 1.4"/>
+        <geom name="L1_coxa" class="segment" fromto="0 0 0 0.03 0 0" size="0.025" mass="0.4"/>
+        <body name="L1_femur" pos="0.03 0 0">
+          <joint name="L1_beta" axis="0 -1 0" range="-1.6 1.6"/>
+          <geom name="L1_femur" class="segment" fromto="0 0 0 0.26 0 0" size="0.015" mass="0.05"/>
+          <body name="L1_tibia" pos="0.26 0 0" quat="0.707106781 0 0.707106781 0">
+            <joint name="L1_gamma" axis="0 -1 0" range="-1.2 1.2"/>
+            <geom name="L1_tibia" class="segment" fromto="0 0 0 0.3 0 0" size="0.012" mass="0.45"/>
+            <geom name="L1_foot" class="foot" pos="0.3 0 0"/>
+            <site name="L1_foot" pos="0.3 0 0" size="0.005"/>
+          </body>
         </body>
       </body>
-    </body>
-    <body name="L2_coxa" pos="-0.002 0.07 0" quat="0.707107 0 0 0.707107">
-      <joint name="L2_alpha" axis="0 0 -1" range="-1 1"/>
-      <geom name="L2_coxa" class="segment" fromto="0 0 0 0.03 0 0" size="0.025" mass="0.4"/>
-      <body name="L2_femur" pos="0.03 0 0">
-        <joint name="L2_beta" axis="0 -1 0" range="-1.6 1.6"/>
-        <geom name="L2_femur" class="segment" fromto="0 0 0 0.26 0 0" size="0.015" mass="0.05"/>
-        <body name="L2_tibia" pos="0.26 0 0" quat="0.707107 0 0.707107 0">
-          <joint name="L2_gamma" axis="0 -1 0" range="-1.2 1.2"/>
-          <geom name="L2_tibia" class="segment" fromto="0 0 0 0.3 0 0" size="0.012" mass="0.45"/>
-          <geom name="L2_foot" class="foot" pos="0.3 0 0"/>
-          <site name="L2_foot" pos="0.3 0 0" size="0.005"/>
+      <body name="L2_coxa" pos="-0.002 0.07 0" quat="0.707106781 0 0 0.707106781">
+        <joint name="L2_alpha" axis="0 0 -1" range="-1 1"/>
+        <geom name="L2_coxa" class="segment" fromto="0 0 0 0.03 0 0" size="0.025" mass="0.4"/>
+        <body name="L2_femur" pos="0.03 0 0">
+          <joint name="L2_beta" axis="0 -1 0" range="-1.6 1.6"/>
+          <geom name="L2_femur" class="segment" fromto="0 0 0 0.26 0 0" size="0.015" mass="0.05"/>
+          <body name="L2_tibia" pos="0.26 0 0" quat="0.707106781 0 0.707106781 0">
+            <joint name="L2_gamma" axis="0 -1 0" range="-1.2 1.2"/>
+            <geom name="L2_tibia" class="segment" fromto="0 0 0 0.3 0 0" size="0.012" mass="0.45"/>
+            <geom name="L2_foot" class="foot" pos="0.3 0 0"/>
+            <site name="L2_foot" pos="0.3 0 0" size="0.005"/>
+          </body>
         </body>
       </body>
-    </body>
-    <body name="L3_coxa" pos="-0.22 0.07 0" quat="0.5373 0 0 0.843391">
-      <joint name="L3_alpha" axis="0 0 -1" range="-1.6 0.9"/>
-      <geom name="L3_coxa" class="segment" fromto="0 0 0 0.03 0 0" size="0.025" mass="0.4"/>
-      <body name="L3_femur" pos="0.03 0 0">
-        <joint name="L3_beta" axis="0 -1 0" range="-1.6 1.6"/>
-        <geom name="L3_femur" class="segment" fromto="0 0 0 0.26 0 0" size="0.015" mass="0.05"/>
-        <body name="L3_tibia" pos="0.26 0 0" quat="0.707107 0 0.707107 0">
-          <joint name="L3_gamma" axis="0 -1 0" range="-1.2 1.2"/>
-          <geom name="L3_tibia" class="segment" fromto="0 0 0 0.3 0 0" size="0.012" mass="0.45"/>
-          <geom name="L3_foot" class="foot" pos="0.3 0 0"/>
-          <site name="L3_foot" pos="0.3 0 0" size="0.005"/>
+      <body name="L3_coxa" pos="-0.22 0.07 0" quat="0.537299608 0 0 0.843391446">
+        <joint name="L3_alpha" axis="0 0 -1" range="-1.6 0.9"/>
+        <geom name="L3_coxa" class="segment" fromto="0 0 0 0.03 0 0" size="0.025" mass="0.4"/>
+        <body name="L3_femur" pos="0.03 0 0">
+          <joint name="L3_beta" axis="0 -1 0" range="-1.6 1.6"/>
+          <geom name="L3_femur" class="segment" fromto="0 0 0 0.26 0 0" size="0.015" mass="0.05"/>
+          <body name="L3_tibia" pos="0.26 0 0" quat="0.707106781 0 0.707106781 0">
+            <joint name="L3_gamma" axis="0 -1 0" range="-1.2 1.2"/>
+            <geom name="L3_tibia" class="segment" fromto="0 0 0 0.3 0 0" size="0.012" mass="0.45"/>
+            <geom name="L3_foot" class="foot" pos="0.3 0 0"/>
+            <site name="L3_foot" pos="0.3 0 0" size="0.005"/>
+          </body>
         </body>
       </body>
-    </body>
-    <body name="R1_coxa" pos="0.358 -0.07 0" quat="0.766044 0 0 -0.642788">
-      <joint name="R1_alpha" axis="0 0 1" range="-0.8 1.4"/>
-      <geom name="R1_coxa" class="segment" fromto="0 0 0 0.03 0 0" size="0.025" mass="0.4"/>
-      <body name="R1_femur" pos="0.03 0 0">
-        <joint name="R1_beta" axis="0 -1 0" range="-1.6 1.6"/>
-        <geom name="R1_femur" class="segment" fromto="0 0 0 0.26 0 0" size="0.015" mass="0.05"/>
-        <body name="R1_tibia" pos="0.26 0 0" quat="0.707107 0 0.707107 0">
-          <joint name="R1_gamma" axis="0 -1 0" range="-1.2 1.2"/>
-          <geom name="R1_tibia" class="segment" fromto="0 0 0 0.3 0 0" size="0.012" mass="0.45"/>
-          <geom name="R1_foot" class="foot" pos="0.3 0 0"/>
-          <site name="R1_foot" pos="0.3 0 0" size="0.005"/>
+      <body name="R1_coxa" pos="0.358 -0.07 0" quat="0.766044443 0 0 -0.64278761">
+        <joint name="R1_alpha" axis="0 0 1" range="-0.8 1.4"/>
+        <geom name="R1_coxa" class="segment" fromto="0 0 0 0.03 0 0" size="0.025" mass="0.4"/>
+        <body name="R1_femur" pos="0.03 0 0">
+          <joint name="R1_beta" axis="0 -1 0" range="-1.6 1.6"/>
+          <geom name="R1_femur" class="segment" fromto="0 0 0 0.26 0 0" size="0.015" mass="0.05"/>
+          <body name="R1_tibia" pos="0.26 0 0" quat="0.707106781 0 0.707106781 0">
+            <joint name="R1_gamma" axis="0 -1 0" range="-1.2 1.2"/>
+            <geom name="R1_tibia" class="segment" fromto="0 0 0 0.3 0 0" size="0.012" mass="0.45"/>
+            <geom name="R1_foot" class="foot" pos="0.3 0 0"/>
+            <site name="R1_foot" pos="0.3 0 0" size="0.005"/>
+          </body>
         </body>
       </body>
-    </body>
-    <body name="R2_coxa" pos="-0.002 -0.07 0" quat="0.707107 0 0 -0.707107">
-      <joint name="R2_alpha" axis="0 0 1" range="-1 1"/>
-      <geom name="R2_coxa" class="segment" fromto="0 0 0 0.03 0 0" size="0.025" mass="0.4"/>
-      <body name="R2_femur" pos="0.03 0 0">
-        <joint name="R2_beta" axis="0 -1 0" range="-1.6 1.6"/>
-        <geom name="R2_femur" class="segment" fromto="0 0 0 0.26 0 0" size="0.015" mass="0.05"/>
-        <body name="R2_tibia" pos="0.26 0 0" quat="0.707107 0 0.707107 0">
-          <joint name="R2_gamma" axis="0 -1 0" range="-1.2 1.2"/>
-          <geom name="R2_tibia" class="segment" fromto="0 0 0 0.3 0 0" size="0.012" mass="0.45"/>
-          <geom name="R2_foot" class="foot" pos="0.3 0 0"/>
-          <site name="R2_foot" pos="0.3 0 0" size="0.005"/>
+      <body name="R2_coxa" pos="-0.002 -0.07 0" quat="0.707106781 0 0 -0.707106781">
+        <joint name="R2_alpha" axis="0 0 1" range="-1 1"/>
+        <geom name="R2_coxa" class="segment" fromto="0 0 0 0.03 0 0" size="0.025" mass="0.4"/>
+        <body name="R2_femur" pos="0.03 0 0">
+          <joint name="R2_beta" axis="0 -1 0" range="-1.6 1.6"/>
+          <geom name="R2_femur" class="segment" fromto="0 0 0 0.26 0 0" size="0.015" mass="0.05"/>
+          <body name="R2_tibia" pos="0.26 0 0" quat="0.707106781 0 0.707106781 0">
+            <joint name="R2_gamma" axis="0 -1 0" range="-1.2 1.2"/>
+            <geom name="R2_tibia" class="segment" fromto="0 0 0 0.3 0 0" size="0.012" mass="0.45"/>
+            <geom name="R2_foot" class="foot" pos="0.3 0 0"/>
+            <site name="R2_foot" pos="0.3 0 0" size="0.005"/>
+          </body>
         </body>
       </body>
-    </body>
-    <body name="R3_coxa" pos="-0.22 -0.07 0" quat="0.5373 0 0 -0.843391">
-      <joint name="R3_alpha" axis="0 0 1" range="-1.6 0.9"/>
-      <geom name="R3_coxa" class="segment" fromto="0 0 0 0.03 0 0" size="0.025" mass="0.4"/>
-      <body name="R3_femur" pos="0.03 0 0">
-        <joint name="R3_beta" axis="0 -1 0" range="-1.6 1.6"/>
-        <geom name="R3_femur" class="segment" fromto="0 0 0 0.26 0 0" size="0.015" mass="0.05"/>
-        <body name="R3_tibia" pos="0.26 0 0" quat="0.707107 0 0.707107 0">
-          <joint name="R3_gamma" axis="0 -1 0" range="-1.2 1.2"/>
-          <geom name="R3_tibia" class="segment" fromto="0 0 0 0.3 0 0" size="0.012" mass="0.45"/>
-          <geom name="R3_foot" class="foot" pos="0.3 0 0"/>
-          <site name="R3_foot" pos="0.3 0 0" size="0.005"/>
+      <body name="R3_coxa" pos="-0.22 -0.07 0" quat="0.537299608 0 0 -0.843391446">
+        <joint name="R3_alpha" axis="0 0 1" range="-1.6 0.9"/>
+        <geom name="R3_coxa" class="segment" fromto="0 0 0 0.03 0 0" size="0.025" mass="0.4"/>
+        <body name="R3_femur" pos="0.03 0 0">
+          <joint name="R3_beta" axis="0 -1 0" range="-1.6 1.6"/>
+          <geom name="R3_femur" class="segment" fromto="0 0 0 0.26 0 0" size="0.015" mass="0.05"/>
+          <body name="R3_tibia" pos="0.26 0 0" quat="0.707106781 0 0.707106781 0">
+            <joint name="R3_gamma" axis="0 -1 0" range="-1.2 1.2"/>
+            <geom name="R3_tibia" class="segment" fromto="0 0 0 0.3 0 0" size="0.012" mass="0.45"/>
+            <geom name="R3_foot" class="foot" pos="0.3 0 0"/>
+            <site name="R3_foot" pos="0.3 0 0" size="0.005"/>
+          </body>
         </body>
       </body>
-    </body>
     </body>
   </worldbody>
   <actuator>

@@ -1,0 +1,1 @@
+../walknet_jax/models/hexapod.xml

@@ -1,0 +1,203 @@
+"""MJX body: model, sensing, load, amputation as data, divergence guard (issue 3; CPU, small).
+
+One batch of configurations is compiled once per module and serves most tests: the 22 masks with
+≤ 2 amputated legs, one configuration poisoned with a NaN force, one with an extra downward
+force on the L2 coxa. All stand with zero commanded joint velocity (position hold).
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+import pytest
+from mujoco import mjx
+
+from walknet_jax import kinematics, legs, presets
+from walknet_jax.bodies import mjx_body, mjx_stance
+from walknet_jax.types import Commands, Config
+
+CFG = Config(body="mjx", duration=1.0)
+N_HOLD = 60  # control steps of standing (0.6 s)
+MASKS = np.array(legs.all_masks(2))  # (22, 6), intact first
+POISON, LOADED = len(MASKS), len(MASKS) + 1
+EXTRA_FORCE = 40.0  # N, downward on the L2 coxa
+
+
+def _hold_commands() -> Commands:
+    return Commands(
+        joint_velocities=jnp.zeros((6, 3)),
+        swing=jnp.zeros(6),
+        stance=jnp.ones(6),
+        body_velocity=jnp.zeros(2),
+    )
+
+
+def _hold(params, state):
+    """Stand N_HOLD control steps; return final state and mean loads over the last 0.2 s."""
+
+    def step(s, _):
+        s = mjx_body.advance(params, CFG, s, _hold_commands())
+        return s, mjx_body.sense(params, CFG, s).load
+
+    state, loads = jax.lax.scan(step, state, None, length=N_HOLD)
+    return state, loads[-20:].mean(axis=0)
+
+
+def _stack(tree, n):
+    return jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (n,) + jnp.shape(x)), tree)
+
+
+@pytest.fixture(scope="module")
+def batch():
+    base = presets.get_preset("seed2013")
+    masks = np.concatenate([MASKS, np.ones((2, 6))])
+    params = _stack(base, len(masks)).replace(leg_mask=jnp.asarray(masks, jnp.float32))
+    init = jax.jit(jax.vmap(lambda p: mjx_body.init(p, CFG, None)))
+    states = init(params)
+    info = mjx_body.model_info(CFG)
+    coxa = mujoco.mj_name2id(info.mj_model, mujoco.mjtObj.mjOBJ_BODY, "L2_coxa")
+    xfrc = states.data.xfrc_applied
+    xfrc = xfrc.at[LOADED, coxa, 2].set(-EXTRA_FORCE).at[POISON, info.torso, 0].set(jnp.nan)
+    poisoned = states.replace(data=states.data.replace(xfrc_applied=xfrc))
+    hold = jax.jit(jax.vmap(_hold))
+    final, loads = hold(params, poisoned)
+    clean = states.replace(data=states.data.replace(xfrc_applied=xfrc.at[POISON].set(0.0)))
+    final_clean, loads_clean = hold(params, clean)
+    return {
+        "base": base,
+        "params": params,
+        "init_states": poisoned,
+        "final": final,
+        "loads": np.asarray(loads),
+        "final_clean": final_clean,
+        "loads_clean": np.asarray(loads_clean),
+        "hold": hold,
+        "init": init,
+        "info": info,
+    }
+
+
+def test_model_masses_and_contacts():
+    info = mjx_body.load_model()
+    m = info.mj_model
+    assert m.nu == 18 and m.njnt == 19
+    np.testing.assert_allclose(info.total_mass, legs.TOTAL_MASS, rtol=1e-9)
+    np.testing.assert_allclose(m.opt.timestep, CFG.ctrl_dt / CFG.n_substeps)
+    # Only foot–floor pairs can collide.
+    colliding = [g for g in range(m.ngeom) if m.geom_contype[g] or m.geom_conaffinity[g]]
+    names = {mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) for g in colliding}
+    assert names == {"floor"} | {f"{n}_foot" for n in legs.LEG_NAMES}
+    np.testing.assert_allclose(m.jnt_range[1:].reshape(6, 3, 2), legs.JOINT_LIMITS)
+
+
+def test_fk_equals_mjx_foot_sites():
+    """The MJX chain is the chain of kinematics.py: sites in the body frame equal FK."""
+    info = mjx_body.load_model()
+    rng = np.random.default_rng(0)
+    q = rng.uniform(legs.JOINT_LIMITS[..., 0], legs.JOINT_LIMITS[..., 1], size=(4, 6, 3))
+    yaw = rng.uniform(-np.pi, np.pi, 4)
+    root = np.zeros((4, 7))
+    root[:, :3] = rng.normal(size=(4, 3))
+    root[:, 3], root[:, 6] = np.cos(yaw / 2), np.sin(yaw / 2)
+    qpos = jnp.asarray(np.concatenate([root, q.reshape(4, 18)], axis=1), jnp.float32)
+
+    def sites(qp):
+        d = mjx.kinematics(info.model, mjx.make_data(info.model).replace(qpos=qp))
+        rot = d.xmat[info.torso]
+        return (d.site_xpos[info.foot_sites] - d.xpos[info.torso]) @ rot
+
+    got = jax.jit(jax.vmap(sites))(qpos)
+    want = jax.vmap(kinematics.forward_kinematics)(jnp.asarray(q, jnp.float32))
+    np.testing.assert_allclose(got, want, atol=2e-5)
+
+
+def test_standing_loads_equal_weight(batch):
+    weight = batch["info"].total_mass * 9.81
+    assert abs(batch["loads"][0].sum() - weight) / weight < 0.05
+    assert np.all(batch["loads"][0] > 5.0)  # every leg carries part of the weight
+    height = float(batch["final"].data.qpos[0, 2])
+    assert abs(height - float(batch["base"].stance.body_height)) < 0.02
+
+
+def test_sensed_feet_are_fk_of_sensed_angles(batch):
+    state = jax.tree_util.tree_map(lambda x: x[0], batch["final"])
+    sensors = mjx_body.sense(batch["base"], CFG, state)
+    np.testing.assert_allclose(
+        sensors.foot_positions, kinematics.forward_kinematics(sensors.joint_angles), atol=1e-6
+    )
+    # … and the standing feet are on the floor: body height − foot depth ≈ foot radius.
+    z_world = sensors.body_height + sensors.foot_positions[:, 2]
+    np.testing.assert_allclose(z_world, mjx_body.FOOT_RADIUS, atol=5e-3)
+    assert np.all(np.asarray(sensors.contact) == 1.0)
+
+
+def test_amputated_legs_carry_zero_force_in_one_batch(batch):
+    assert batch["hold"]._cache_size() == 1  # the whole batch, all 22 masks: one compilation
+    loads = batch["loads"][: len(MASKS)]
+    assert np.all(loads[MASKS == 0] == 0.0)
+    assert np.all(loads[MASKS == 1] >= 0.0)
+    diag = jax.vmap(lambda p, s: mjx_body.diagnostics(p, CFG, s))(batch["params"], batch["final"])
+    assert not np.any(np.asarray(diag["diverged"])[: len(MASKS)])
+    # With one leg removed the hexapod still stands (static stability with 5 legs).
+    one_removed = MASKS.sum(axis=1) == 5
+    assert not np.any(np.asarray(diag["fell"])[: len(MASKS)][one_removed])
+    weight = batch["info"].total_mass * 9.81
+    np.testing.assert_allclose(loads[one_removed].sum(axis=1), weight, rtol=0.05)
+
+
+def test_divergence_guard_freezes_only_the_poisoned_configuration(batch):
+    final, clean = batch["final"], batch["final_clean"]
+    assert bool(final.diverged[POISON]) and not np.any(
+        np.delete(np.asarray(final.diverged), POISON)
+    )
+    # Frozen at the last finite state (here: its initial state), still finite.
+    np.testing.assert_array_equal(final.data.qpos[POISON], batch["init_states"].data.qpos[POISON])
+    assert np.all(np.isfinite(np.asarray(final.data.qpos[POISON])))
+    others = np.arange(len(final.diverged)) != POISON
+    np.testing.assert_allclose(final.data.qpos[others], clean.data.qpos[others], atol=1e-6)
+
+
+def test_loading_one_leg_raises_its_load(batch):
+    leg = legs.leg_index("L2")
+    loaded, intact = batch["loads"][LOADED], batch["loads"][0]
+    gain = loaded - intact
+    assert gain[leg] > 0.2 * EXTRA_FORCE
+    assert gain[leg] > gain[legs.leg_index("R2")]  # more than its contralateral partner
+    assert gain[:3].sum() > gain[3:].sum()  # the loaded side carries the extra force
+    weight = batch["info"].total_mass * 9.81
+    assert abs(loaded.sum() - (weight + EXTRA_FORCE)) / weight < 0.05
+
+
+def test_mj_step_and_mjx_step_agree(batch):
+    """C MuJoCo and MJX on the same model and start state, servos holding, 0.1 s."""
+    info = batch["info"]
+    state0 = jax.tree_util.tree_map(lambda x: x[0], batch["init_states"])
+    m = info.mj_model
+    d = mujoco.MjData(m)
+    d.qpos[:] = np.asarray(state0.data.qpos)
+    d.ctrl[:] = np.asarray(state0.data.ctrl)
+    dx = mjx.put_data(m, d)
+    step = jax.jit(lambda d: jax.lax.fori_loop(0, 10, lambda _, x: mjx.step(info.model, x), d))
+    for _ in range(5):
+        mujoco.mj_step(m, d, nstep=10)
+        dx = step(dx)
+        np.testing.assert_allclose(np.asarray(dx.qpos), d.qpos, atol=2e-4)
+        np.testing.assert_allclose(np.asarray(dx.qvel), d.qvel, atol=2e-2)
+
+
+def test_stance_jacobian_matches_autodiff():
+    q = jnp.asarray(np.random.default_rng(1).uniform(-0.8, 0.8, (6, 3)), jnp.float32)
+    full = jax.jacfwd(kinematics.forward_kinematics)(q)
+    per_leg = jnp.stack([full[k, :, k, :] for k in range(6)])
+    np.testing.assert_allclose(mjx_stance.leg_jacobian(q), per_leg, atol=1e-5)
+
+
+def test_warp_impl_gives_a_clear_error():
+    import importlib.util
+
+    if importlib.util.find_spec("warp") is not None:
+        pytest.skip("warp is installed")
+    with pytest.raises(RuntimeError, match="warp"):
+        mjx_body.load_model("warp", 0.002)

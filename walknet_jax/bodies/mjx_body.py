@@ -1,0 +1,315 @@
+"""MuJoCo MJX physics body behind the body interface of DESIGN §5.
+
+Model: ``walknet_jax/models/hexapod.xml`` (generated from ``legs.py`` by
+``models/generate_hexapod.py``; chain identical to ``kinematics.py``).
+
+Actuation (documented choice). Each joint has a MuJoCo position servo
+``τ = kp·(ctrl − q) − kv·q̇`` (integrated implicitly by ``implicitfast``). The body keeps a joint
+*target* ``q*`` (6, 3) in its state that integrates the commanded joint velocities
+``commands.joint_velocities`` (the summed Swing-net and Stance-net outputs, seed Sect. 3.1)
+linearly over the ``cfg.n_substeps`` physics steps of a control step, and sends
+``ctrl = q* + (kv/kp)·q̇_cmd``, so that ``τ = kp·(q* − q) + kv·(q̇_cmd − q̇)``: a velocity servo
+with position hold (zero command = stand still). ``q*`` is clipped to the joint ranges and to
+``q ± MAX_LAG`` (anti-windup: a blocked leg does not wind its target up).
+
+Sensing (proprioceptive, as Walknet): joint angles and velocities from ``qpos``/``qvel``; foot
+positions in the body frame by ``kinematics.forward_kinematics`` of the sensed angles (the model's
+foot sites equal it, see tests); analog load = the normal force (N) of each foot–floor contact,
+decoded from the constraint forces of the last physics step; contact = load > 1 N.
+
+Amputation is data (DESIGN §5): ``params.leg_mask[k] = 0`` (i) makes the leg's servo hold a folded
+stump posture, ignoring the controller's command, and (ii) disables its foot contact by setting
+the foot geom's ``geom_margin`` to −1 km in a per-configuration copy of the model built inside
+``advance`` (``model.replace``), so an amputated leg carries exactly zero ground force and every
+mask runs in one compiled program.
+
+Divergence guard (issue 3 item 5): if after a control step any ``qpos``/``qvel`` is non-finite or
+a velocity exceeds ``DIVERGED_VELOCITY``, the configuration is frozen at its last finite state and
+``diverged`` is set (sticky); other configurations of a batch are unaffected.
+"""
+
+from __future__ import annotations
+
+import functools
+import importlib.util
+import pathlib
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from mujoco import mjx
+
+from walknet_jax import kinematics, legs
+from walknet_jax.struct import PyTreeNode
+from walknet_jax.types import Config, Params, Sensors
+
+Array = jax.Array
+
+MODEL_PATH = pathlib.Path(__file__).resolve().parents[1] / "models" / "hexapod.xml"
+#: Foot sphere radius, m (its centre is the FK foot point; must match the generator).
+FOOT_RADIUS = 0.02
+#: Folded stump posture (α, β, γ) of an amputated leg, rad.
+STUMP_POSTURE = np.array([0.0, 1.4, -1.2])
+#: Largest distance between servo target and actual joint angle (anti-windup), rad.
+MAX_LAG = 0.3
+#: Saturation of the commanded joint velocity, rad/s.
+MAX_JOINT_SPEED = 10.0
+#: A foot is in contact when its normal force exceeds this, N.
+CONTACT_THRESHOLD = 1.0
+#: geom_margin of a disabled (amputated) foot, m: the contact never becomes active.
+DISABLED_MARGIN = -1000.0
+#: |qvel| above this (m/s or rad/s) counts as divergence.
+DIVERGED_VELOCITY = 1000.0
+#: The body has fallen when its height is below this fraction of the desired height, or when its
+#: up axis tilts more than 60° (z component of body z < 0.5).
+FALL_HEIGHT_FRACTION = 0.4
+FALL_UP_Z = 0.5
+
+
+class MjxBodyState(PyTreeNode):
+    """Scan carry of the MJX body (one hexapod).
+
+    Attributes:
+        data: ``mjx.Data`` of the physics state (qpos (25,), qvel (24,), contacts, forces …).
+        q_target: (6, 3) servo targets, rad.
+        diverged: () bool, sticky: the state went non-finite and is frozen.
+    """
+
+    data: mjx.Data
+    q_target: Array
+    diverged: Array
+
+
+class _ModelInfo:
+    """Static model facts (numpy): ids, limits, servo gains; built once per (impl, timestep)."""
+
+    def __init__(self, mj_model: mujoco.MjModel, model: mjx.Model):
+        self.mj_model = mj_model
+        self.model = model
+        name = lambda obj, n: mujoco.mj_name2id(mj_model, obj, n)
+        self.foot_geoms = np.array(
+            [name(mujoco.mjtObj.mjOBJ_GEOM, f"{n}_foot") for n in legs.LEG_NAMES]
+        )
+        self.foot_sites = np.array(
+            [name(mujoco.mjtObj.mjOBJ_SITE, f"{n}_foot") for n in legs.LEG_NAMES]
+        )
+        self.torso = name(mujoco.mjtObj.mjOBJ_BODY, "torso")
+        self.kp = mj_model.actuator_gainprm[:, 0].reshape(6, 3).copy()
+        self.kv = -mj_model.actuator_biasprm[:, 2].reshape(6, 3).copy()
+        self.limits = mj_model.jnt_range[1:].reshape(6, 3, 2).copy()
+        self.total_mass = float(mj_model.body_mass.sum())
+
+
+def _check_impl(impl: str) -> None:
+    if impl == "jax":
+        return
+    if impl == "warp":
+        if (
+            importlib.util.find_spec("warp") is None
+            or importlib.util.find_spec("mujoco_warp") is None
+        ):
+            raise RuntimeError(
+                "Config.impl='warp' needs the 'warp-lang' and 'mujoco-warp' packages, which are "
+                "not installed; use Config.impl='jax' (default)."
+            )
+        return
+    raise ValueError(f"Config.impl must be 'jax' or 'warp', got {impl!r}")
+
+
+@functools.lru_cache(maxsize=8)
+def load_model(impl: str = "jax", timestep: float = 0.002) -> _ModelInfo:
+    """The hexapod as ``mujoco.MjModel`` + ``mjx.Model`` with the given physics step (cached).
+
+    Args:
+        impl: MJX implementation, ``'jax'`` or ``'warp'`` (clear error if warp is absent).
+        timestep: physics step, s (``cfg.ctrl_dt / cfg.n_substeps``).
+    """
+    _check_impl(impl)
+    mj_model = mujoco.MjModel.from_xml_path(str(MODEL_PATH))
+    mj_model.opt.timestep = timestep
+    with jax.ensure_compile_time_eval():  # concrete arrays even when first called under jit
+        return _ModelInfo(mj_model, mjx.put_model(mj_model, impl=impl))
+
+
+def model_info(cfg: Config) -> _ModelInfo:
+    """Cached model for a Config (its physics step is ``ctrl_dt / n_substeps``)."""
+    return load_model(cfg.impl, round(cfg.ctrl_dt / cfg.n_substeps, 9))
+
+
+def config_model(params: Params, cfg: Config) -> mjx.Model:
+    """Per-configuration model: amputated feet get a contact margin that never activates.
+
+    Vmappable: under ``vmap`` over params only ``geom_margin`` becomes batched.
+    """
+    info = model_info(cfg)
+    present = params.leg_mask > 0.5
+    margin = info.model.geom_margin.at[info.foot_geoms].set(
+        jnp.where(present, 0.0, DISABLED_MARGIN)
+    )
+    return info.model.replace(geom_margin=margin)
+
+
+def initial_joint_angles(params: Params) -> Array:
+    """(6, 3) start posture: foot x = aep + start_phase·(pep − aep), y = foot_y.
+
+    The foot-sphere centre (the FK foot point) lies ``body_height − FOOT_RADIUS`` below the body
+    origin, so the body stands at ``params.stance.body_height`` with the spheres on the floor.
+    Amputated legs take the folded stump posture. Angles are clipped to the joint ranges.
+    """
+    sw = params.swing
+    x = sw.aep_x_fw + params.start_phase * (sw.pep_x_fw - sw.aep_x_fw)
+    q = kinematics.default_stance_posture(x, sw.foot_y, params.stance.body_height - FOOT_RADIUS)
+    q = jnp.clip(q, legs.JOINT_LIMITS[..., 0], legs.JOINT_LIMITS[..., 1])
+    return jnp.where(params.leg_mask[:, None] > 0.5, q, jnp.asarray(STUMP_POSTURE))
+
+
+def init(params: Params, cfg: Config, key: Array | None = None) -> MjxBodyState:
+    """Initial state: default posture, body placed so the feet just touch the floor, at rest.
+
+    One ``mjx.forward`` fills contacts and constraint forces so the first ``sense`` has loads.
+    The key is unused (the start is deterministic; vary ``params.start_phase`` instead).
+    """
+    del key
+    info = model_info(cfg)
+    model = config_model(params, cfg)
+    q = initial_joint_angles(params)
+    root = jnp.zeros(7, q.dtype).at[2].set(params.stance.body_height).at[3].set(1.0)
+    data = mjx.make_data(info.model)
+    data = data.replace(qpos=jnp.concatenate([root, q.reshape(-1)]), ctrl=q.reshape(-1))
+    data = mjx.forward(model, data)
+    return MjxBodyState(data=data, q_target=q, diverged=jnp.zeros((), bool))
+
+
+def _rotation(qpos: Array) -> Array:
+    """(3, 3) body-to-world rotation from the freejoint quaternion (w, x, y, z)."""
+    w, x, y, z = qpos[3], qpos[4], qpos[5], qpos[6]
+    n = jnp.sqrt(w * w + x * x + y * y + z * z) + 1e-12
+    w, x, y, z = w / n, x / n, y / n, z / n
+    return jnp.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def foot_normal_forces(cfg: Config, data: mjx.Data) -> Array:
+    """(6,) normal force of each foot–floor contact, N (0 when the contact is inactive)."""
+    from mujoco.mjx._src import support  # private, but the only contact-force decoder in MJX
+
+    info = model_info(cfg)
+    force, idx = support.contact_force_dim(info.model, data, 3)
+    geom = data._impl.contact.geom[idx, 1]
+    onehot = (geom[:, None] == jnp.asarray(info.foot_geoms)[None, :]).astype(force.dtype)
+    return jnp.maximum(force[:, 0], 0.0) @ onehot
+
+
+def sense(params: Params, cfg: Config, state: MjxBodyState) -> Sensors:
+    """Sensors of one hexapod from its physics state (DESIGN §4.1)."""
+    del params
+    d = state.data
+    q = d.qpos[7:].reshape(6, 3)
+    rot = _rotation(d.qpos)
+    v_body = rot.T @ d.qvel[:3]  # freejoint linear velocity is in the world frame
+    yaw_rate = (rot @ d.qvel[3:6])[2]  # angular velocity is in the body frame
+    load = foot_normal_forces(cfg, d)
+    return Sensors(
+        joint_angles=q,
+        joint_velocities=d.qvel[6:].reshape(6, 3),
+        foot_positions=kinematics.forward_kinematics(q),
+        contact=(load > CONTACT_THRESHOLD).astype(q.dtype),
+        load=load,
+        body_velocity=jnp.stack([v_body[0], v_body[1], yaw_rate]),
+        body_height=d.qpos[2],
+        time=d.time,
+    )
+
+
+def _is_bad(data: mjx.Data) -> Array:
+    finite = jnp.all(jnp.isfinite(data.qpos)) & jnp.all(jnp.isfinite(data.qvel))
+    return ~finite | (jnp.max(jnp.abs(jnp.nan_to_num(data.qvel, nan=0.0))) > DIVERGED_VELOCITY)
+
+
+def advance(params: Params, cfg: Config, state: MjxBodyState, commands) -> MjxBodyState:
+    """One control step: integrate the servo targets and run ``cfg.n_substeps`` physics steps.
+
+    Args:
+        params: ``leg_mask`` (amputation), read per configuration.
+        cfg: ``ctrl_dt``, ``n_substeps``, ``impl``.
+        state: current body state.
+        commands: ``commands.joint_velocities`` (6, 3) desired joint velocities, rad/s.
+    """
+    info = model_info(cfg)
+    model = config_model(params, cfg)
+    present = params.leg_mask[:, None] > 0.5
+    qd = jnp.clip(commands.joint_velocities, -MAX_JOINT_SPEED, MAX_JOINT_SPEED)
+    qd = jnp.where(present, qd, 0.0)
+    lo, hi = jnp.asarray(info.limits[..., 0]), jnp.asarray(info.limits[..., 1])
+    stump = jnp.broadcast_to(jnp.asarray(STUMP_POSTURE), (6, 3))
+    feedforward = jnp.asarray(info.kv / info.kp) * qd
+    sim_dt = cfg.ctrl_dt / cfg.n_substeps
+    q0 = state.q_target
+
+    def substep(data, s):
+        target = jnp.clip(q0 + (s + 1.0) * sim_dt * qd, lo, hi)
+        ctrl = jnp.where(present, target + feedforward, stump)
+        return mjx.step(model, data.replace(ctrl=ctrl.reshape(-1))), None
+
+    data, _ = jax.lax.scan(substep, state.data, jnp.arange(cfg.n_substeps, dtype=q0.dtype))
+    q = data.qpos[7:].reshape(6, 3)
+    target = jnp.clip(q0 + cfg.ctrl_dt * qd, lo, hi)
+    target = jnp.where(present, jnp.clip(target, q - MAX_LAG, q + MAX_LAG), stump)
+    # Divergence guard: freeze at the last finite state (sticky flag).
+    frozen = state.diverged | _is_bad(data)
+    keep = lambda old, new: jnp.where(frozen, old, new)
+    return MjxBodyState(
+        data=jax.tree_util.tree_map(keep, state.data, data),
+        q_target=keep(state.q_target, target),
+        diverged=frozen,
+    )
+
+
+def _support_margin(points: Array, present: Array, com: Array) -> Array:
+    """Signed distance (m) of ``com`` (2,) to the convex hull of ``points[present]`` (6, 2).
+
+    > 0 inside. An edge i→j is a hull edge when every other present point lies to its left; the
+    margin is the smallest signed distance to such edges (exact inside; outside a lower bound in
+    magnitude). Fewer than 3 points give a margin ≤ 0.
+    """
+    d = points[None, :, :] - points[:, None, :]  # [i, j] = p_j − p_i
+    rel = points[None, :, :] - points[:, None, :]  # [i, k] = p_k − p_i
+    cross = d[:, :, None, 0] * rel[:, None, :, 1] - d[:, :, None, 1] * rel[:, None, :, 0]
+    other = present[None, None, :] & (jnp.arange(6)[None, None, :] != jnp.arange(6)[:, None, None])
+    left = jnp.all(jnp.where(other, cross >= -1e-9, True), axis=-1)
+    length = jnp.sqrt(jnp.sum(d**2, axis=-1)) + 1e-9
+    c = com[None, None, :] - points[:, None, :]
+    dist = (d[..., 0] * c[..., 1] - d[..., 1] * c[..., 0]) / length
+    valid = left & present[:, None] & present[None, :] & ~jnp.eye(6, dtype=bool)
+    point_dist = -jnp.min(jnp.where(present, jnp.linalg.norm(points - com, axis=-1), 1e3))
+    return jnp.where(jnp.any(valid), jnp.min(jnp.where(valid, dist, 1e3)), point_dist)
+
+
+def diagnostics(params: Params, cfg: Config, state: MjxBodyState) -> dict[str, Array]:
+    """Per-step scalars: world pose ``x, y, z, yaw``, forward speed ``vx`` (m/s, body frame),
+    ``stability_margin`` (m, CoM to the support polygon of contacting feet), ``fell``,
+    ``diverged``."""
+    d = state.data
+    rot = _rotation(d.qpos)
+    feet_world = d.qpos[:3] + kinematics.forward_kinematics(d.qpos[7:].reshape(6, 3)) @ rot.T
+    info = model_info(cfg)
+    loaded = foot_normal_forces(cfg, d) > CONTACT_THRESHOLD
+    com = d.subtree_com[info.torso][:2]
+    margin = _support_margin(feet_world[:, :2], loaded, com)
+    fell = (d.qpos[2] < FALL_HEIGHT_FRACTION * params.stance.body_height) | (rot[2, 2] < FALL_UP_Z)
+    return {
+        "x": d.qpos[0],
+        "y": d.qpos[1],
+        "z": d.qpos[2],
+        "yaw": jnp.arctan2(rot[1, 0], rot[0, 0]),
+        "vx": (rot.T @ d.qvel[:3])[0],
+        "stability_margin": margin,
+        "fell": fell,
+        "diverged": state.diverged,
+    }
