@@ -22,6 +22,10 @@ import jax.numpy as jnp
 from walknet_jax import kinematics
 from walknet_jax.types import Config, SwingParams
 
+#: Scale of the lift elements of Swing-nets 2 and 3: the fast-minus-slow bump of net 2 peaks near
+#: 0.4 and the high-pass of net 3 starts at 1, so ×4 gives a peak β drive of about (1.5–4)·lift.
+LIFT_ELEMENT_GAIN = 4.0
+
 
 def target_angles(aep_target_x: jnp.ndarray, swing: SwingParams, body_height: jnp.ndarray):
     """(6, 3) joint angles of the swing target (AEP below the ground by ``target_depth``)."""
@@ -68,9 +72,9 @@ def swing_velocities(
         lift = swing.crosstalk * jnp.maximum(direction * qdot[:, 0], 0.0)
     elif cfg.swing_net == 2:
         # Antagonistic element: fast excitation minus slow inhibition of the swing motivation.
-        lift = swing.lift * 4.0 * jnp.maximum(lift_state[:, 0] - lift_state[:, 1], 0.0)
+        lift = swing.lift * LIFT_ELEMENT_GAIN * jnp.maximum(lift_state[:, 0] - lift_state[:, 1], 0.0)
     else:
-        # Hector: rectified high-pass filter of the swing motivation (τ = lift_tau[0]).
-        lift = swing.lift * jnp.maximum(o_swing - lift_state[:, 0], 0.0)
+        # Hector: rectified high-pass filter of the swing motivation (τ = lift_tau[1]).
+        lift = swing.lift * LIFT_ELEMENT_GAIN * jnp.maximum(o_swing - lift_state[:, 1], 0.0)
     qdot = qdot.at[:, 1].add(lift)
     return jnp.clip(qdot, -swing.max_speed, swing.max_speed)

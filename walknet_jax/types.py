@@ -134,7 +134,7 @@ class SwingParams(PyTreeNode):
         crosstalk: () Swing-net 1: β velocity per unit of α protraction velocity.
         lift: () Swing-net 2/3: amplitude of the β lift element, rad/s.
         lift_tau: (2,) Swing-net 2: fast and slow time constants of the antagonistic β element;
-            Swing-net 3: ``lift_tau[0]`` is the high-pass time constant, s.
+            Swing-net 3: ``lift_tau[1]`` is the high-pass time constant, s.
         target_depth: () the swing target lies this far below the ground, m (ensures touchdown).
         aep_x_fw, pep_x_fw: (6,) forward-walking AEP / PEP x, body frame, m.
         aep_x_bw, pep_x_bw: (6,) backward-walking AEP / PEP x, body frame, m.
