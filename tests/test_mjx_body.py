@@ -201,3 +201,44 @@ def test_warp_impl_gives_a_clear_error():
         pytest.skip("warp is installed")
     with pytest.raises(RuntimeError, match="warp"):
         mjx_body.load_model("warp", 0.002)
+
+
+@pytest.fixture(scope="module")
+def walking():
+    """Closed loop (controller + MJX body) at 0.2 m/s for 6 s: free, and with 120 N extra on L2."""
+    from walknet_jax import rollout
+
+    cfg = Config(body="mjx", duration=6.0)
+    base = presets.get_preset("seed2013").replace(velocity=jnp.float32(0.2))
+    info = mjx_body.model_info(cfg)
+    coxa = mujoco.mj_name2id(info.mj_model, mujoco.mjtObj.mjOBJ_BODY, "L2_coxa")
+
+    def one(p, force):
+        key = jax.random.key(0)
+        ctrl, body = rollout.initial_state(p, cfg, key)
+        xfrc = body.data.xfrc_applied.at[coxa, 2].set(-force)
+        body = body.replace(data=body.data.replace(xfrc_applied=xfrc))
+        return rollout.simulate(p, cfg, key, carry=(ctrl, body))[1]
+
+    rec = jax.jit(jax.vmap(one))(rollout.batch_params(base, 2), jnp.array([0.0, 120.0]))
+    return jax.tree_util.tree_map(np.asarray, rec), cfg
+
+
+def test_closed_loop_walks_at_the_commanded_speed(walking):
+    rec, _ = walking
+    assert not rec.fell.any() and not rec.diverged.any()
+    half = len(rec.x[0]) // 2
+    speed = (rec.x[:, -1] - rec.x[:, half]) / (rec.time[:, -1] - rec.time[:, half])
+    np.testing.assert_allclose(speed, 0.2, rtol=0.15)
+    onsets = (np.diff(rec.swinging[0], axis=0) > 0.5).sum(axis=0)
+    assert np.all(onsets >= 2)  # every leg steps
+    assert rec.load[0][rec.swinging[0] < 0.5].mean() > 5.0  # stance legs carry load
+
+
+def test_closed_loop_load_signal_follows_extra_force(walking):
+    rec, _ = walking
+    leg = legs.leg_index("L2")
+    stance = rec.swinging[:, 100:, leg] < 0.5
+    free = rec.load[0, 100:, leg][stance[0]].mean()
+    loaded = rec.load[1, 100:, leg][stance[1]].mean()
+    assert loaded > free + 0.2 * 120.0

@@ -167,17 +167,16 @@ def initial_joint_angles(params: Params) -> Array:
 def init(params: Params, cfg: Config, key: Array | None = None) -> MjxBodyState:
     """Initial state: default posture, body placed so the feet just touch the floor, at rest.
 
-    One ``mjx.forward`` fills contacts and constraint forces so the first ``sense`` has loads.
-    The key is unused (the start is deterministic; vary ``params.start_phase`` instead).
+    No physics is run here (an ``mjx.forward`` would double the compiled program): contact forces
+    are zero until the first ``advance``, so the very first ``sense`` reports zero load and no
+    contact. The key is unused (the start is deterministic; vary ``params.start_phase`` instead).
     """
     del key
     info = model_info(cfg)
-    model = config_model(params, cfg)
     q = initial_joint_angles(params)
     root = jnp.zeros(7, q.dtype).at[2].set(params.stance.body_height).at[3].set(1.0)
     data = mjx.make_data(info.model)
     data = data.replace(qpos=jnp.concatenate([root, q.reshape(-1)]), ctrl=q.reshape(-1))
-    data = mjx.forward(model, data)
     return MjxBodyState(data=data, q_target=q, diverged=jnp.zeros((), bool))
 
 
