@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import datetime
+import importlib.metadata
 import json
 import platform
 import resource
@@ -50,7 +51,8 @@ def _versions() -> dict:
 
     return {
         "jax": jax.__version__,
-        "jaxlib": jax.lib.__version__ if hasattr(jax.lib, "__version__") else None,
+        "jaxlib": importlib.metadata.version("jaxlib"),
+        "mujoco_mjx": importlib.metadata.version("mujoco-mjx"),
         "mujoco": mujoco.__version__,
         "python": platform.python_version(),
     }
@@ -238,6 +240,7 @@ def main(argv=None) -> int:
     }
     print(json.dumps(meta), flush=True)
     rows = []
+    result = {"meta": meta, "rows": rows}
     for batch in (int(b) for b in args.batches.split(",")):
         rows += measure(
             batch,
@@ -248,6 +251,9 @@ def main(argv=None) -> int:
             args.record_stride,
             args.repeats,
         )
+        if args.json:  # after every batch size, so a run cut short keeps what it measured
+            Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+            Path(args.json).write_text(json.dumps(result, indent=2) + "\n")
     print("\nmode   batch   physics steps/s   config·s/s   ratio   compile s   program MB")
     for r in rows:
         print(
@@ -255,7 +261,6 @@ def main(argv=None) -> int:
             f"{r['config_seconds_per_s']:11,.1f} {r.get('ratio_to_bare', float('nan')):7.3f} "
             f"{r['compile_s']:10.1f} {r['program_mb']!s:>11s}"
         )
-    result = {"meta": meta, "rows": rows}
     if args.velocity_sweep:
         result["velocity_sweep"] = velocity_sweep(
             Path(args.out),
