@@ -4,13 +4,13 @@ import os
 
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
 
-import matplotlib  # noqa: E402
+import matplotlib
 
 matplotlib.use("Agg")
 
-import pytest  # noqa: E402
+import pytest
 
-from walknet_jax import presets  # noqa: E402
+from walknet_jax import presets
 
 
 @pytest.fixture(scope="session")

@@ -35,7 +35,10 @@ def test_fk_zero_pose_geometry():
 
 def test_alpha_positive_protracts_both_sides():
     q = jnp.zeros((6, 3)).at[:, 0].set(0.2)
-    moved = kinematics.forward_kinematics(q)[:, 0] - kinematics.forward_kinematics(jnp.zeros((6, 3)))[:, 0]
+    moved = (
+        kinematics.forward_kinematics(q)[:, 0]
+        - kinematics.forward_kinematics(jnp.zeros((6, 3)))[:, 0]
+    )
     assert np.all(np.asarray(moved) > 0)
 
 
@@ -57,7 +60,9 @@ def test_stability_margin_square():
 
 
 def test_static_load_balances_weight():
-    feet = jnp.array([[0.4, 0.3], [0.0, 0.35], [-0.3, 0.3], [0.4, -0.3], [0.0, -0.35], [-0.3, -0.3]])
+    feet = jnp.array(
+        [[0.4, 0.3], [0.0, 0.35], [-0.3, 0.3], [0.4, -0.3], [0.0, -0.35], [-0.3, -0.3]]
+    )
     tripod = jnp.array([1.0, 0, 1, 0, 1, 0])
     f = np.asarray(kinematic.static_load(feet, tripod, 100.0))
     assert f.sum() == pytest.approx(100.0, rel=1e-5)

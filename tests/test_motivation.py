@@ -60,8 +60,11 @@ def test_swing_stance_wta_is_bistable_and_switches_on_sensors():
     # Touchdown then switches it back to stance, which persists.
     a_swing = trace[-1]
     td = jnp.zeros(6).at[0].set(1.0)
-    back = np.clip(_run_network(lambda i: cmd + motivation.sensor_inputs(jnp.zeros(6), td, 2.0),
-                                40, a_swing), 0, 1)
+    back = np.clip(
+        _run_network(lambda i: cmd + motivation.sensor_inputs(jnp.zeros(6), td, 2.0), 40, a_swing),
+        0,
+        1,
+    )
     assert back[-1, st] == pytest.approx(1.0) and back[-1, sw] == pytest.approx(0.0)
 
 
@@ -95,11 +98,16 @@ def test_controller_open_loop_lifts_leg_at_pep(seed_params):
         x = aep - 0.2 * t * np.array([1, 0, 0, 0, 0, 0])  # only L1 moves; others stay at AEP
         feet = jnp.stack([jnp.asarray(x), params.swing.foot_y, jnp.full(6, -0.2)], axis=-1)
         sensors = Sensors(
-            joint_angles=q0, joint_velocities=q0, foot_positions=feet, contact=jnp.ones(6),
-            load=jnp.full(6, 20.0), body_velocity=jnp.zeros(3), body_height=jnp.float32(0.2),
+            joint_angles=q0,
+            joint_velocities=q0,
+            foot_positions=feet,
+            contact=jnp.ones(6),
+            load=jnp.full(6, 20.0),
+            body_velocity=jnp.zeros(3),
+            body_height=jnp.float32(0.2),
             time=jnp.float32(t),
         )
-        state, commands = step(state, sensors)
+        state, _ = step(state, sensors)
         if lift_time is None and float(state.swinging[0]) > 0.5:
             lift_time = t
     expected = (aep[0] - pep[0]) / 0.2  # time to reach the PEP

@@ -20,7 +20,9 @@ def _state(swinging=(), time_in_state=1.0):
 
 @pytest.mark.parametrize("v, expected", [(0.1, 0.27), (0.45, 0.125), (0.6, 0.0), (0.3, 0.25)])
 def test_delay_1b(seed_params, v, expected):
-    assert float(rules.delay_1b(jnp.float32(v), seed_params.rules)) == pytest.approx(expected, abs=1e-6)
+    assert float(rules.delay_1b(jnp.float32(v), seed_params.rules)) == pytest.approx(
+        expected, abs=1e-6
+    )
 
 
 def test_rule1_swing_shift_and_topology(seed_params):
@@ -45,14 +47,17 @@ def test_rule1_post_swing_delay(seed_params):
     assert inside[I("R3"), I("R2")] == pytest.approx(-0.05, abs=1e-7)
     assert np.all(outside == 0)
     # v = 0.45 → delay 0.125 s: 0.1 s inside, 0.13 s outside.
-    assert np.asarray(rules.rule1(sw, jnp.full(6, 0.10), 0.45, r, CFG))[1, 0] == pytest.approx(-0.05)
+    assert np.asarray(rules.rule1(sw, jnp.full(6, 0.10), 0.45, r, CFG))[1, 0] == pytest.approx(
+        -0.05
+    )
     assert np.asarray(rules.rule1(sw, jnp.full(6, 0.13), 0.45, r, CFG))[1, 0] == 0
     # v = 0.6 → delay 0: never.
     assert np.all(np.asarray(rules.rule1(sw, jnp.full(6, 0.0), 0.6, r, CFG)) == 0)
 
 
-@pytest.mark.parametrize("t, active", [(0.26, False), (0.27, True), (0.30, True), (0.319, True),
-                                       (0.33, False)])
+@pytest.mark.parametrize(
+    "t, active", [(0.26, False), (0.27, True), (0.30, True), (0.319, True), (0.33, False)]
+)
 def test_rule2_window_and_values(seed_params, t, active):
     sw, tt = _state([], time_in_state=t)
     shift = np.asarray(rules.rule2(sw, tt, seed_params.rules, CFG))
@@ -60,7 +65,14 @@ def test_rule2_window_and_values(seed_params, t, active):
     if active:
         for s, k in [("L2", "L1"), ("L3", "L2"), ("R2", "R1"), ("R3", "R2")]:
             expected[I(s), I(k)] = 0.08
-        for s, k in [("L1", "R1"), ("L2", "R2"), ("L3", "R3"), ("R1", "L1"), ("R2", "L2"), ("R3", "L3")]:
+        for s, k in [
+            ("L1", "R1"),
+            ("L2", "R2"),
+            ("L3", "R3"),
+            ("R1", "L1"),
+            ("R2", "L2"),
+            ("R3", "L3"),
+        ]:
             expected[I(s), I(k)] = 0.02
     np.testing.assert_allclose(shift, expected, atol=1e-7)
 
@@ -116,15 +128,29 @@ def test_rule3_displacements_and_topology(seed_params):
             elif legs.IPSI_ANT_TO_POST[s, k] or legs.IPSI_POST_TO_ANT[s, k]:
                 assert ipsi[s, k] == 0.0
     contra = _rule3_at(seed_params, 0.5, -0.01, "contra")
-    for s, k, d in [("L1", "R1", 0.03), ("R1", "L1", 0.03), ("L2", "R2", 0.0), ("R2", "L2", 0.0),
-                    ("L3", "R3", 0.01), ("R3", "L3", 0.01)]:
+    for s, k, d in [
+        ("L1", "R1", 0.03),
+        ("R1", "L1", 0.03),
+        ("L2", "R2", 0.0),
+        ("R2", "L2", 0.0),
+        ("L3", "R3", 0.01),
+        ("R3", "L3", 0.01),
+    ]:
         assert contra[I(s), I(k)] == pytest.approx(d)
     # Rule 3 needs the sender in stance.
     sw = seed_params.swing
     v = jnp.float32(0.5)
     thr = rules.rule3_thresholds(v, jnp.abs(sw.aep_x_fw - sw.pep_x_fw), seed_params.rules)[0]
-    swinging = rules.rule3(jnp.ones(6), sw.pep_x_fw + thr - 0.01, sw.pep_x_fw, sw.aep_x_fw, 1.0,
-                           v, seed_params.rules, CFG)
+    swinging = rules.rule3(
+        jnp.ones(6),
+        sw.pep_x_fw + thr - 0.01,
+        sw.pep_x_fw,
+        sw.aep_x_fw,
+        1.0,
+        v,
+        seed_params.rules,
+        CFG,
+    )
     assert np.all(np.asarray(swinging) == 0)
 
 

@@ -27,8 +27,13 @@ def _device_memory_mb() -> float | None:
     return None if peak is None else peak / 2**20
 
 
-def kinematic_throughput(batch: int, duration: float = 2.0, preset: str = presets.DEFAULT_PRESET,
-                         repeats: int = 2, record_stride: int = 10) -> dict:
+def kinematic_throughput(
+    batch: int,
+    duration: float = 2.0,
+    preset: str = presets.DEFAULT_PRESET,
+    repeats: int = 2,
+    record_stride: int = 10,
+) -> dict:
     """Closed-loop controller + kinematic body: env-steps/s at one batch size.
 
     One env-step = one control step (10 ms) of one hexapod. Compilation is timed separately
@@ -70,6 +75,8 @@ def kinematic_throughput(batch: int, duration: float = 2.0, preset: str = preset
 
 def format_result(r: dict) -> str:
     """One human-readable line of a benchmark result."""
-    return (f"{r['body']:9s} {r['device']:>12s} batch {r['batch']:6d}: {r['env_steps_per_s']:12,.0f} "
-            f"env-steps/s, {r['config_seconds_per_s']:10,.1f} config·s/s, compile {r['compile_s']:.1f} s, "
-            f"host peak {r['peak_host_mb']:.0f} MB")
+    return (
+        f"{r['body']:9s} {r['device']:>12s} batch {r['batch']:6d}: {r['env_steps_per_s']:12,.0f} "
+        f"env-steps/s, {r['config_seconds_per_s']:10,.1f} config·s/s, compile {r['compile_s']:.1f} s, "
+        f"host peak {r['peak_host_mb']:.0f} MB"
+    )

@@ -20,11 +20,26 @@ PRESET_HELP = (
 
 
 def _common(p: argparse.ArgumentParser, out_default: str) -> None:
-    p.add_argument("--preset", default=presets.DEFAULT_PRESET, choices=presets.PRESETS, help=PRESET_HELP)
+    p.add_argument(
+        "--preset", default=presets.DEFAULT_PRESET, choices=presets.PRESETS, help=PRESET_HELP
+    )
     p.add_argument("--body", default="kinematic", choices=("kinematic", "mjx"), help="body model")
-    p.add_argument("--swing-net", type=int, default=1, choices=(1, 2, 3), help="Swing-net version (seed Sect. 3.1)")
-    p.add_argument("--duration", type=float, default=60.0, help="simulated seconds per run (default 60)")
-    p.add_argument("--transient", type=float, default=10.0, help="seconds discarded before statistics (default 10)")
+    p.add_argument(
+        "--swing-net",
+        type=int,
+        default=1,
+        choices=(1, 2, 3),
+        help="Swing-net version (seed Sect. 3.1)",
+    )
+    p.add_argument(
+        "--duration", type=float, default=60.0, help="simulated seconds per run (default 60)"
+    )
+    p.add_argument(
+        "--transient",
+        type=float,
+        default=10.0,
+        help="seconds discarded before statistics (default 10)",
+    )
     p.add_argument("--out", default=out_default, help=f"output directory (default {out_default})")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
 
@@ -51,9 +66,13 @@ def _figures(record, summary, cfg, out: Path, transient: float, title: str) -> l
         i = int(row["run"])
         path = out / f"footfall_v{row['velocity']:.3f}.png"
         plots.footfall_diagram(
-            record.swinging[i], dt, leg_mask=legs.parse_mask(row["amputated"]),
-            t_start=transient, t_end=min(transient + 10.0, cfg.duration),
-            title=f"{title}, v = {row['velocity']:.3f} m/s", path=path,
+            record.swinging[i],
+            dt,
+            leg_mask=legs.parse_mask(row["amputated"]),
+            t_start=transient,
+            t_end=min(transient + 10.0, cfg.duration),
+            title=f"{title}, v = {row['velocity']:.3f} m/s",
+            path=path,
         )
         written.append(path)
     if len(order) > 1:
@@ -62,8 +81,12 @@ def _figures(record, summary, cfg, out: Path, transient: float, title: str) -> l
         written.append(path)
     path = out / "delay31_vs_period.png"
     plots.delay31_vs_period(
-        summary["period_s"].to_numpy(), summary["delay31_chain_s"].to_numpy(),
-        color=summary["velocity"].to_numpy(), color_label="velocity (m/s)", title=title, path=path,
+        summary["period_s"].to_numpy(),
+        summary["delay31_chain_s"].to_numpy(),
+        color=summary["velocity"].to_numpy(),
+        color_label="velocity (m/s)",
+        title=title,
+        path=path,
     )
     written.append(path)
     return written
@@ -84,12 +107,32 @@ def cmd_run(args) -> int:
     row = summary.iloc[0].to_dict()
     io.write_json(row, out / "summary.json")
     plots.footfall_diagram(
-        record.swinging[0], cfg.ctrl_dt, t_start=args.transient,
+        record.swinging[0],
+        cfg.ctrl_dt,
+        t_start=args.transient,
         t_end=min(args.transient + 10.0, cfg.duration),
-        title=f"{args.preset}, {args.body}, v = {args.velocity} m/s", path=out / "footfall.png",
+        title=f"{args.preset}, {args.body}, v = {args.velocity} m/s",
+        path=out / "footfall.png",
     )
-    keys = ("period_s", "swing_s", "duty", "tcs", "frac_3down", "frac_4down", "frac_5down", "speed_mps", "fell")
-    print(json.dumps({k: (None if isinstance(row[k], float) and not np.isfinite(row[k]) else row[k]) for k in keys}))
+    keys = (
+        "period_s",
+        "swing_s",
+        "duty",
+        "tcs",
+        "frac_3down",
+        "frac_4down",
+        "frac_5down",
+        "speed_mps",
+        "fell",
+    )
+    print(
+        json.dumps(
+            {
+                k: (None if isinstance(row[k], float) and not np.isfinite(row[k]) else row[k])
+                for k in keys
+            }
+        )
+    )
     print(f"wrote {out / 'run.zarr'}, {out / 'summary.json'}, {out / 'footfall.png'}")
     return 0
 
@@ -105,26 +148,41 @@ def _sweep(args, masks, name: str) -> int:
     except ValueError as err:
         raise SystemExit(f"error: {err}") from None
     start = time.perf_counter()
-    record = sweep.run_batched(batched, cfg, chunk_size=args.chunk, progress=not args.no_progress, seed=args.seed)
+    record = sweep.run_batched(
+        batched, cfg, chunk_size=args.chunk, progress=not args.no_progress, seed=args.seed
+    )
     wall = time.perf_counter() - start
     summary = sweep.summarize_record(record, cfg, table, args.preset, args.transient)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     summary.to_csv(out / "summary.csv", index=False)
-    ds = io.records_to_dataset(record, cfg, summary, preset=args.preset, seed=args.seed, sweep=name,
-                               velocities=velocities.tolist(), seeds=args.seeds, wall_time_s=wall)
+    ds = io.records_to_dataset(
+        record,
+        cfg,
+        summary,
+        preset=args.preset,
+        seed=args.seed,
+        sweep=name,
+        velocities=velocities.tolist(),
+        seeds=args.seeds,
+        wall_time_s=wall,
+    )
     io.write_dataset(ds, out / "dataset.zarr")
     figures = _figures(record, summary, cfg, out, args.transient, f"{args.preset}, {args.body}")
     if name == "amputation":
         from walknet_jax import plots
 
-        walk = summary.assign(walks=(summary["fell"] == 0) & (summary["speed_mps"] > 0.5 * summary["velocity"]))
+        walk = summary.assign(
+            walks=(summary["fell"] == 0) & (summary["speed_mps"] > 0.5 * summary["velocity"])
+        )
         table_ = walk.groupby(["amputated", "velocity"])["walks"].mean().unstack()
         table_.to_csv(out / "walk_matrix.csv")
         plots.amputation_matrix(table_, path=out / "amputation_matrix.png")
         figures.append(out / "amputation_matrix.png")
-    print(f"{len(summary)} runs in {wall:.1f} s ({len(summary) / wall:.1f} runs/s); wrote {out / 'summary.csv'}, "
-          f"{out / 'dataset.zarr'}, " + ", ".join(str(f) for f in figures))
+    print(
+        f"{len(summary)} runs in {wall:.1f} s ({len(summary) / wall:.1f} runs/s); wrote {out / 'summary.csv'}, "
+        f"{out / 'dataset.zarr'}, " + ", ".join(str(f) for f in figures)
+    )
     return 0
 
 
@@ -152,34 +210,50 @@ def cmd_bench(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="walknet", description="Walknet stick-insect walking controller in JAX")
+    parser = argparse.ArgumentParser(
+        prog="walknet", description="Walknet stick-insect walking controller in JAX"
+    )
     sub = parser.add_subparsers(dest="command", required=True)
 
-    run = sub.add_parser("run", help="one hexapod at one velocity: record, summary.json, footfall.png")
+    run = sub.add_parser(
+        "run", help="one hexapod at one velocity: record, summary.json, footfall.png"
+    )
     _common(run, "results/run")
-    run.add_argument("--velocity", type=float, default=0.3, help="commanded velocity, m/s (default 0.3)")
+    run.add_argument(
+        "--velocity", type=float, default=0.3, help="commanded velocity, m/s (default 0.3)"
+    )
     run.add_argument("--seed", type=int, default=0, help="start-posture seed")
     run.set_defaults(func=cmd_run)
 
     sw = sub.add_parser("sweep", help="batched sweeps: velocity, amputation")
     sw_sub = sw.add_subparsers(dest="kind", required=True)
-    for kind, help_ in (("velocity", "velocity × start postures → continuum and delay 3-1 figures"),
-                        ("amputation", "masks × velocities → walk/fail matrix")):
+    for kind, help_ in (
+        ("velocity", "velocity × start postures → continuum and delay 3-1 figures"),
+        ("amputation", "masks × velocities → walk/fail matrix"),
+    ):
         p = sw_sub.add_parser(kind, help=help_)
         _common(p, f"results/{kind}")
-        p.add_argument("--velocities", default="0.05:0.6:16", help="start:stop:count or a,b,c (m/s)")
+        p.add_argument(
+            "--velocities", default="0.05:0.6:16", help="start:stop:count or a,b,c (m/s)"
+        )
         p.add_argument("--seeds", type=int, default=4, help="start postures per configuration")
         p.add_argument("--seed", type=int, default=0, help="base seed")
         p.add_argument("--chunk", type=int, default=256, help="runs per compiled batch")
         if kind == "amputation":
-            p.add_argument("--masks", default="all", help="'all' (22 masks, ≤ 2 legs) or L2,R3,L2+R3")
+            p.add_argument(
+                "--masks", default="all", help="'all' (22 masks, ≤ 2 legs) or L2,R3,L2+R3"
+            )
         p.set_defaults(func=cmd_sweep)
 
     bench = sub.add_parser("bench", help="throughput of the closed loop (kinematic body)")
     bench.add_argument("--body", default="kinematic", choices=("kinematic",), help="body model")
     bench.add_argument("--batch", type=int, default=4096, help="configurations per batch")
-    bench.add_argument("--duration", type=float, default=2.0, help="simulated seconds per timing run")
-    bench.add_argument("--preset", default=presets.DEFAULT_PRESET, choices=presets.PRESETS, help=PRESET_HELP)
+    bench.add_argument(
+        "--duration", type=float, default=2.0, help="simulated seconds per timing run"
+    )
+    bench.add_argument(
+        "--preset", default=presets.DEFAULT_PRESET, choices=presets.PRESETS, help=PRESET_HELP
+    )
     bench.add_argument("--json", action="store_true", help="print one JSON object")
     bench.set_defaults(func=cmd_bench)
     return parser

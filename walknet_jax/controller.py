@@ -117,8 +117,16 @@ def walknet_step(
     rel_load = pep.relative_load(sensors.load, params.leg_mask)
     load_signal = pep.load_signal(rel_load, params.rules)
     shifts = rules.all_shifts(
-        swinging, time_in_state, foot_x, pep_x, aep_x, direction, params.velocity,
-        load_signal, params.rules, cfg,
+        swinging,
+        time_in_state,
+        foot_x,
+        pep_x,
+        aep_x,
+        direction,
+        params.velocity,
+        load_signal,
+        params.rules,
+        cfg,
     )
     pep_shift = jnp.sum(shifts * gated, axis=(0, 1))
     # Rule 4: the swing target is set while the leg is in stance and kept during its swing.
@@ -128,8 +136,14 @@ def walknet_step(
     # 6. Swing-net and Stance-net, gated by their motivation units and summed.
     lift_state = swing_net.lift_filters(state.lift_state, o_swing, params.swing, dt)
     qdot_swing = swing_net.swing_velocities(
-        sensors.joint_angles, aep_target, o_swing, lift_state, direction, params.swing,
-        params.stance.body_height, cfg,
+        sensors.joint_angles,
+        aep_target,
+        o_swing,
+        lift_state,
+        direction,
+        params.swing,
+        params.stance.body_height,
+        cfg,
     )
     n_stance = jnp.sum((1.0 - swinging) * params.leg_mask)
     body_velocity = stance_net.body_velocity_command(params, o_walk, n_stance)

@@ -34,9 +34,19 @@ RECORD_VARIABLES = {
     "diverged": (("time",), "1", "state became non-finite"),
 }
 SUMMARY_UNITS = {
-    "velocity": "m/s", "period_s": "s", "swing_s": "s", "stance_s": "s", "duty": "1",
-    "delay31_s": "s", "delay32_s": "s", "delay21_s": "s", "tcs": "1", "speed_mps": "m/s",
-    "frac_3down": "1", "frac_4down": "1", "frac_5down": "1",
+    "velocity": "m/s",
+    "period_s": "s",
+    "swing_s": "s",
+    "stance_s": "s",
+    "duty": "1",
+    "delay31_s": "s",
+    "delay32_s": "s",
+    "delay21_s": "s",
+    "tcs": "1",
+    "speed_mps": "m/s",
+    "frac_3down": "1",
+    "frac_4down": "1",
+    "frac_5down": "1",
 }
 
 
@@ -44,11 +54,21 @@ def git_sha() -> str:
     """Git commit of the package source (``'unknown'`` outside a checkout)."""
     try:
         root = Path(walknet_jax.__file__).resolve().parent.parent
-        out = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True,
-                             text=True, timeout=5)
+        out = subprocess.run(
+            ["git", "-C", str(root), "rev-parse", "HEAD"],
+            capture_output=True,
+            text=True,
+            timeout=5,
+            check=False,
+        )
         sha = out.stdout.strip()
-        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--",
-                                "walknet_jax"], capture_output=True, text=True, timeout=5)
+        dirty = subprocess.run(
+            ["git", "-C", str(root), "status", "--porcelain", "--", "walknet_jax"],
+            capture_output=True,
+            text=True,
+            timeout=5,
+            check=False,
+        )
         return (sha + ("+dirty" if dirty.stdout.strip() else "")) if sha else "unknown"
     except (OSError, subprocess.SubprocessError):
         return "unknown"
@@ -72,7 +92,9 @@ def provenance(cfg: Config, **extra) -> dict:
         "created_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
         "config": json.dumps(dataclasses.asdict(cfg)),
     }
-    attrs.update({k: v if isinstance(v, (str, int, float)) else json.dumps(v) for k, v in extra.items()})
+    attrs.update(
+        {k: v if isinstance(v, (str, int, float)) else json.dumps(v) for k, v in extra.items()}
+    )
     return attrs
 
 
@@ -93,8 +115,14 @@ def records_to_dataset(record, cfg: Config, summary: pd.DataFrame | None = None,
         if name in ("swinging", "fell", "diverged"):
             values = values.astype(np.uint8)
         data[name] = (("run",) + dims, values, {"units": units, "long_name": long_name})
-    ds = xr.Dataset(data, coords={"run": np.arange(n_runs), "time": ("time", time, {"units": "s"}),
-                                  "leg": list(legs.LEG_NAMES)})
+    ds = xr.Dataset(
+        data,
+        coords={
+            "run": np.arange(n_runs),
+            "time": ("time", time, {"units": "s"}),
+            "leg": list(legs.LEG_NAMES),
+        },
+    )
     if summary is not None:
         for col in summary.columns:
             if col == "run":
@@ -102,7 +130,11 @@ def records_to_dataset(record, cfg: Config, summary: pd.DataFrame | None = None,
             values = summary[col].to_numpy()
             if values.dtype == object:
                 values = values.astype(str)
-            ds[col] = ("run", values, {"units": SUMMARY_UNITS.get(col, "1" if values.dtype.kind in "fiub" else "")})
+            ds[col] = (
+                "run",
+                values,
+                {"units": SUMMARY_UNITS.get(col, "1" if values.dtype.kind in "fiub" else "")},
+            )
     ds.attrs.update(provenance(cfg, **attrs))
     return ds
 
@@ -121,6 +153,7 @@ def write_dataset(ds: xr.Dataset, path: str | Path) -> Path:
 
 def write_json(obj: dict, path: str | Path) -> Path:
     """JSON with NaN written as ``null``."""
+
     def clean(v):
         if isinstance(v, (np.floating, float)):
             return None if not np.isfinite(v) else float(v)

@@ -73,7 +73,9 @@ IPSI_POST_TO_ANT = _table([("L2", "L1"), ("L3", "L2"), ("R2", "R1"), ("R3", "R2"
 #: Ipsilateral anterior sender → posterior receiver (L1→L2, L2→L3, R1→R2, R2→R3).
 IPSI_ANT_TO_POST = IPSI_POST_TO_ANT.T.copy()
 #: Contralateral partners of one segment, both ways (L1↔R1, L2↔R2, L3↔R3).
-CONTRA = _table([("L1", "R1"), ("L2", "R2"), ("L3", "R3"), ("R1", "L1"), ("R2", "L2"), ("R3", "L3")])
+CONTRA = _table(
+    [("L1", "R1"), ("L2", "R2"), ("L3", "R3"), ("R1", "L1"), ("R2", "L2"), ("R3", "L3")]
+)
 #: Ipsilateral hind → front (the middle-leg amputation influence, seed Sect. 4.2).
 IPSI_HIND_TO_FRONT = _table([("L3", "L1"), ("R3", "R1")])
 #: Any direct neighbour (ipsilateral either way, or contralateral partner).

@@ -25,7 +25,7 @@ def _segment_contra(front: float, middle: float, hind: float) -> np.ndarray:
 
 def _rules_seed2013() -> dict:
     """Rules 1–3 exactly as the seed's pseudocode (Sect. 3.2, DESIGN §4.3)."""
-    return dict(
+    return dict(  # noqa: C408 - keyword form mirrors the RuleParams fields
         gain=np.array([1.0, 1.0, 1.0, 1.0, 1.0, 1.0]),
         velocity_scale=np.array(1.0),
         r1_swing_shift=-0.20 * legs.IPSI_POST_TO_ANT,
@@ -59,7 +59,7 @@ def _swing_seed2013() -> dict:
     # Default AEP–PEP distance 0.3 m (seed Sect. 3.2), centred per segment near the coxa.
     centre = legs.COXA_POSITIONS[:, 0] + np.array([0.05, 0.0, -0.06])[legs.SEGMENT]
     half = 0.15
-    return dict(
+    return dict(  # noqa: C408 - keyword form mirrors the SwingParams fields
         gain=np.array([12.0, 12.0, 12.0]),
         max_speed=np.array(6.0),
         crosstalk=np.array(1.0),

@@ -142,8 +142,16 @@ def middle_leg_influence(swinging, rules: RuleParams):
 
 
 def all_shifts(
-    swinging, time_in_state, foot_x, pep_x, aep_x, direction, velocity, rel_load_signal,
-    rules: RuleParams, cfg: Config,
+    swinging,
+    time_in_state,
+    foot_x,
+    pep_x,
+    aep_x,
+    direction,
+    velocity,
+    rel_load_signal,
+    rules: RuleParams,
+    cfg: Config,
 ):
     """Per-rule sender→receiver shifts before channel gating, (N_RULES, 6, 6), m.
 
@@ -165,7 +173,7 @@ def all_shifts(
 
 def edge_masks(rules: RuleParams) -> jnp.ndarray:
     """(N_RULES, 6, 6) 1 where a rule connects sender→receiver (its shift matrix is non-zero)."""
-    nz = lambda m: (jnp.abs(m) > 0).astype(jnp.float32)  # noqa: E731
+    nz = lambda m: (jnp.abs(m) > 0).astype(jnp.float32)
     return jnp.stack(
         [
             nz(rules.r1_swing_shift),

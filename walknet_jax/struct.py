@@ -12,6 +12,7 @@ import dataclasses
 from typing import Any, TypeVar
 
 import jax
+from typing_extensions import Self
 
 T = TypeVar("T")
 
@@ -42,7 +43,7 @@ class PyTreeNode:
         meta = [f.name for f in fields if f.metadata.get("static", False)]
         jax.tree_util.register_dataclass(cls, data_fields=data, meta_fields=meta)
 
-    def replace(self: T, **changes: Any) -> T:
+    def replace(self, **changes: Any) -> Self:
         """Return a copy with the given fields replaced (dataclasses.replace)."""
         return dataclasses.replace(self, **changes)  # type: ignore[type-var]
 
@@ -58,9 +59,11 @@ def get_path(tree: Any, path: str) -> Any:
         if not dataclasses.is_dataclass(node) or part not in {
             f.name for f in dataclasses.fields(node)
         }:
-            names = sorted(f.name for f in dataclasses.fields(node)) if dataclasses.is_dataclass(
-                node
-            ) else []
+            names = (
+                sorted(f.name for f in dataclasses.fields(node))
+                if dataclasses.is_dataclass(node)
+                else []
+            )
             raise KeyError(f"unknown parameter path {path!r}: no field {part!r}; have {names}")
         node = getattr(node, part)
     return node

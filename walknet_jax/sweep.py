@@ -85,12 +85,14 @@ def grid(params: Params, velocities, n_seeds: int, masks=None, seed: int = 0):
             raise ValueError(f"a mask must have shape (6,) with at least one leg, got {m}")
     rows = [(v, s, m) for v in velocities for m in masks for s in range(n_seeds)]
     n = len(rows)
-    table = pd.DataFrame({
-        "run": np.arange(n),
-        "velocity": [r[0] for r in rows],
-        "seed": [seed * 100000 + r[1] for r in rows],
-        "amputated": [legs.mask_name(r[2]) for r in rows],
-    })
+    table = pd.DataFrame(
+        {
+            "run": np.arange(n),
+            "velocity": [r[0] for r in rows],
+            "seed": [seed * 100000 + r[1] for r in rows],
+            "amputated": [legs.mask_name(r[2]) for r in rows],
+        }
+    )
     batched = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (n,) + jnp.shape(x)), params)
     batched = batched.replace(
         velocity=jnp.asarray([r[0] for r in rows], jnp.float32),
@@ -100,8 +102,9 @@ def grid(params: Params, velocities, n_seeds: int, masks=None, seed: int = 0):
     return batched, table
 
 
-def run_batched(batched: Params, cfg: Config, chunk_size: int = 256, progress: bool = True,
-                seed: int = 0) -> Record:
+def run_batched(
+    batched: Params, cfg: Config, chunk_size: int = 256, progress: bool = True, seed: int = 0
+) -> Record:
     """Run every configuration of ``batched`` in chunks of one compiled program.
 
     Returns:
@@ -117,26 +120,32 @@ def run_batched(batched: Params, cfg: Config, chunk_size: int = 256, progress: b
         idx = np.arange(c * chunk, (c + 1) * chunk)
         real = idx < n
         idx_clipped = np.minimum(idx, n - 1)  # pad the last chunk by repeating its last run
-        part = jax.tree_util.tree_map(lambda x: x[idx_clipped], batched)
+        part = jax.tree_util.tree_map(lambda x, ix=idx_clipped: x[ix], batched)
         keys = jax.vmap(lambda i: jax.random.fold_in(base, i))(jnp.asarray(idx_clipped, jnp.uint32))
         rec = jax.device_get(rollout_batch(part, cfg, keys))
-        outputs.append(jax.tree_util.tree_map(lambda x: np.asarray(x)[real], rec))
+        outputs.append(jax.tree_util.tree_map(lambda x, keep=real: np.asarray(x)[keep], rec))
         bar.update(int(real.sum()))
     bar.close()
     return jax.tree_util.tree_map(lambda *xs: np.concatenate(xs, axis=0), *outputs)
 
 
-def summarize_record(record: Record, cfg: Config, table: pd.DataFrame, preset: str,
-                     transient: float = 10.0) -> pd.DataFrame:
+def summarize_record(
+    record: Record, cfg: Config, table: pd.DataFrame, preset: str, transient: float = 10.0
+) -> pd.DataFrame:
     """Per-run summary table with the DESIGN §6.1 columns (one row per run)."""
     rows = []
     for i in range(len(table)):
         mask = legs.parse_mask(table["amputated"].iloc[i])
         dt = cfg.ctrl_dt * cfg.record_stride
         s = gait.summarize(
-            record.swinging[i], dt, leg_mask=mask, body_x=record.x[i],
-            stability_margin=record.stability_margin[i], fell=record.fell[i],
-            diverged=bool(np.asarray(record.diverged[i]).any()), transient=transient,
+            record.swinging[i],
+            dt,
+            leg_mask=mask,
+            body_x=record.x[i],
+            stability_margin=record.stability_margin[i],
+            fell=record.fell[i],
+            diverged=bool(np.asarray(record.diverged[i]).any()),
+            transient=transient,
         )
         rows.append(s)
     summary = pd.DataFrame(rows)

@@ -72,7 +72,9 @@ def swing_velocities(
         lift = swing.crosstalk * jnp.maximum(direction * qdot[:, 0], 0.0)
     elif cfg.swing_net == 2:
         # Antagonistic element: fast excitation minus slow inhibition of the swing motivation.
-        lift = swing.lift * LIFT_ELEMENT_GAIN * jnp.maximum(lift_state[:, 0] - lift_state[:, 1], 0.0)
+        lift = (
+            swing.lift * LIFT_ELEMENT_GAIN * jnp.maximum(lift_state[:, 0] - lift_state[:, 1], 0.0)
+        )
     else:
         # Hector: rectified high-pass filter of the swing motivation (τ = lift_tau[1]).
         lift = swing.lift * LIFT_ELEMENT_GAIN * jnp.maximum(o_swing - lift_state[:, 1], 0.0)

@@ -237,7 +237,7 @@ class Config:
     @property
     def n_steps(self) -> int:
         """Number of control steps of a rollout."""
-        return int(round(self.duration / self.ctrl_dt))
+        return round(self.duration / self.ctrl_dt)
 
     def replace(self, **changes) -> Config:
         return dataclasses.replace(self, **changes)

@@ -103,9 +103,10 @@ def stability_margin(feet_xy: jnp.ndarray, contact: jnp.ndarray) -> jnp.ndarray:
     edge = pj - pi
     length = jnp.linalg.norm(edge, axis=-1) + 1e-9
     normal = jnp.stack([-edge[..., 1], edge[..., 0]], axis=-1) / length[..., None]
-    side = jnp.einsum("ijc,kc->ijk", normal, feet_xy) - jnp.einsum("ijc,ijc->ij", normal, pi)[
-        ..., None
-    ]
+    side = (
+        jnp.einsum("ijc,kc->ijk", normal, feet_xy)
+        - jnp.einsum("ijc,ijc->ij", normal, pi)[..., None]
+    )
     on = contact > 0.5
     pair = on[:, None] & on[None, :] & ~jnp.eye(6, dtype=bool)
     others = on[None, None, :]
@@ -156,9 +157,7 @@ def advance(params: Params, cfg: Config, state: KinematicState, commands: Comman
     supported = jnp.minimum(jnp.sum(contact), 1.0)
     v, yaw_rate = commands.body_velocity[0] * supported, commands.body_velocity[1] * supported
     x, y, yaw = state.pose
-    pose = jnp.stack(
-        [x + v * dt * jnp.cos(yaw), y + v * dt * jnp.sin(yaw), yaw + yaw_rate * dt]
-    )
+    pose = jnp.stack([x + v * dt * jnp.cos(yaw), y + v * dt * jnp.sin(yaw), yaw + yaw_rate * dt])
     margin = stability_margin(feet[:, :2], contact)
     unstable_time = jnp.where(margin < 0, state.unstable_time + dt, 0.0)
     fell = jnp.maximum(state.fell, (unstable_time > FALL_TIME).astype(jnp.float32))

@@ -1,0 +1,90 @@
+"""Reference gait continuum of each preset on the kinematic body (issue 2; README numbers).
+
+For every preset: 16 velocities over its range × 4 start postures × 60 s (first 10 s discarded).
+Writes ``results/continuum/<preset>/summary.csv`` and figures, and
+``results/continuum/presets.md``: the acceptance numbers of all presets side by side.
+
+Usage: python sweeps/continuum_reference.py [--presets seed2013,tuned,hector2021] [--out DIR]
+"""
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from walknet_jax import cli, presets
+
+parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+parser.add_argument("--presets", default="seed2013,tuned,hector2021")
+parser.add_argument("--out", default="results/continuum")
+args = parser.parse_args()
+
+rows = []
+for name in args.presets.split(","):
+    lo, hi = presets.VELOCITY_RANGE[name]
+    out = Path(args.out) / name
+    cli.main(
+        [
+            "sweep",
+            "velocity",
+            "--preset",
+            name,
+            "--velocities",
+            f"{lo}:{hi}:16",
+            "--seeds",
+            "4",
+            "--duration",
+            "60",
+            "--out",
+            str(out),
+            "--no-progress",
+        ]
+    )
+    import pandas as pd
+
+    s = pd.read_csv(out / "summary.csv")
+    vs = np.sort(s["velocity"].unique())
+    at = lambda i, s=s, vs=vs: s[s["velocity"] == vs[i]]
+    fast = at(-1)
+    contra = np.concatenate(
+        [
+            fast["phase_R1"],
+            (fast["phase_R2"] - fast["phase_L2"]) % 1,
+            (fast["phase_R3"] - fast["phase_L3"]) % 1,
+        ]
+    )
+    by_v = s.groupby("velocity")
+    period, swing = by_v["period_s"].median().to_numpy(), by_v["swing_s"].median().to_numpy()
+    rows.append(
+        {
+            "preset": name,
+            "velocities (m/s)": f"{lo}–{hi}",
+            "slowest frac_5down (min, ≥ 0.8)": at(0)["frac_5down"].min(),
+            "middle frac_4down (min, ≥ 0.9)": min(
+                at(7)["frac_4down"].min(), at(8)["frac_4down"].min()
+            ),
+            "fastest tcs (min, ≥ 0.7)": fast["tcs"].min(),
+            "fastest frac_3down (min, ≥ 0.95)": fast["frac_3down"].min(),
+            "fastest contralateral |phase − 0.5| (max, ≤ 0.15)": np.nanmax(np.abs(contra - 0.5)),
+            "period monotonic": bool(np.all(np.diff(period) < 0)),
+            "swing CV (≤ 0.15)": swing.std() / swing.mean(),
+            "swing (s)": f"{swing.min():.2f}–{swing.max():.2f}",
+            "period (s)": f"{period.max():.2f}–{period.min():.2f}",
+            "falls": int(s["fell"].sum()),
+        }
+    )
+
+
+def cell(v):
+    return f"{v:.3f}" if isinstance(v, (float, np.floating)) else str(v)
+
+
+names = [r["preset"] for r in rows]
+lines = ["| quantity | " + " | ".join(names) + " |", "|---" * (len(names) + 1) + "|"]
+for key in rows[0]:
+    if key != "preset":
+        lines.append(f"| {key} | " + " | ".join(cell(r[key]) for r in rows) + " |")
+text = "\n".join(lines)
+Path(args.out).mkdir(parents=True, exist_ok=True)
+(Path(args.out) / "presets.md").write_text(text + "\n")
+print(text)
