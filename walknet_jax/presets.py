@@ -15,7 +15,7 @@ from walknet_jax import types as T
 PRESETS = ("seed2013", "hector2021", "tuned")
 DEFAULT_PRESET = "tuned"
 #: Velocity range (m/s) over which each preset is meant to be swept (README, CLI defaults).
-VELOCITY_RANGE = {"seed2013": (0.05, 0.6), "hector2021": (0.02, 0.1), "tuned": (0.05, 0.6)}
+VELOCITY_RANGE = {"seed2013": (0.05, 0.6), "hector2021": (0.05, 0.6), "tuned": (0.05, 0.75)}
 
 
 def _segment_contra(front: float, middle: float, hind: float) -> np.ndarray:
@@ -46,7 +46,8 @@ def _rules_seed2013() -> dict:
         r3_window_placement=np.array(0.0),
         r4_weight=legs.IPSI_ANT_TO_POST.copy(),
         r4_max_offset=np.array(0.05),
-        r5_pep_gain=np.array(-0.02),
+        # Rule 5: the seed gives no constant; 5 mm of PEP shift per unit of relative load excess.
+        r5_pep_gain=np.array(-0.005),
         r5_coactivation=0.5 * legs.NEIGHBOURS,
         r5_threshold=np.array(0.5),
         middle_shift=-0.20 * legs.IPSI_HIND_TO_FRONT,
@@ -150,8 +151,43 @@ def hector2021(velocity: float = 0.05) -> T.Params:
 
 
 def tuned(velocity: float = 0.3) -> T.Params:
-    """seed2013 with the smallest change found to meet the gait-continuum targets (README)."""
-    return seed2013(velocity)
+    """seed2013 plus the smallest change found to meet the gait-continuum targets (README).
+
+    The seed's contralateral influences (rule 2 +0.02, rule 3 0.03/0/0.01) are too weak for a
+    tripod: without more, contralateral partners drift in and out of phase at high speed. One
+    rule change, taken from the public Hector Walknet (``rule1_toNeighbor``, reference notes
+    §1.4): rule 1 also acts between the two front legs and between the two hind legs
+    (−0.13 m while the partner swings). Everything else stays within what the issue lets us tune:
+
+    * Swing-net 1 gains 12 → 18 /s and velocity limit 6 → 6.25 rad/s (swing ≈ 0.24 s instead of
+      0.3 s);
+    * the middle legs' stance 0.30 → 0.34 m (AEP/PEP ±0.17 m) and the front legs' stance centred
+      0.065 m (was 0.05 m) ahead of the coxa (AEP/PEP placement);
+    * the kinematic body model moves faster with fewer legs on the ground
+      (``leg_speed_coupling`` 0.67, reference notes §1.7);
+    * velocity range 0.05–0.75 m/s.
+
+    The choice came from a hill-climb on these knobs, scored on two independent sets of start
+    postures and validated on two further sets (README, "Presets").
+    """
+    params = seed2013(velocity)
+    r1 = -0.20 * legs.IPSI_POST_TO_ANT - 0.13 * legs.CONTRA * (legs.SEGMENT != 1)[:, None]
+    centre = legs.COXA_POSITIONS[:, 0] + np.array([0.065, 0.0, -0.06])[legs.SEGMENT]
+    half = np.array([0.15, 0.17, 0.15])[legs.SEGMENT]
+    swing = params.swing.replace(
+        gain=np.array([18.0, 18.0, 18.0]),
+        max_speed=np.array(6.25),
+        aep_x_fw=centre + half,
+        pep_x_fw=centre - half,
+        aep_x_bw=centre - half,
+        pep_x_bw=centre + half,
+    )
+    params = params.replace(
+        rules=params.rules.replace(r1_swing_shift=r1),
+        swing=swing,
+        stance=params.stance.replace(leg_speed_coupling=np.array(0.67)),
+    )
+    return T.as_array_tree(params)
 
 
 def get_preset(name: str, velocity: float | None = None) -> T.Params:
