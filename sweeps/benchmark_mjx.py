@@ -241,7 +241,7 @@ def main(argv=None) -> int:
     print(json.dumps(meta), flush=True)
     rows = []
     result = {"meta": meta, "rows": rows}
-    for batch in (int(b) for b in args.batches.split(",")):
+    for batch in (int(b) for b in args.batches.split(",") if b.strip()):
         rows += measure(
             batch,
             args.duration,

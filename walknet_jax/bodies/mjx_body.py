@@ -52,7 +52,7 @@ FOOT_RADIUS = 0.02
 #: Folded stump posture (α, β, γ) of an amputated leg, rad.
 STUMP_POSTURE = np.array([0.0, 1.4, -1.2])
 #: Largest distance between servo target and actual joint angle (anti-windup), rad.
-MAX_LAG = 0.3
+MAX_LAG = 0.08
 #: Saturation of the commanded joint velocity, rad/s.
 MAX_JOINT_SPEED = 10.0
 #: A foot is in contact when its normal force exceeds this, N.

@@ -12,7 +12,11 @@ For leg k with foot position ``p`` (body frame) and sensed joint velocities ``q�
   (``v = params.velocity``, ``ω = params.yaw_rate``).
 * Height (β): the leg's own body-height estimate ``h_k = −p_z + r_foot`` is driven toward
   ``params.stance.body_height``: the foot's body-frame vertical velocity
-  ``v_z = height_gain·(h_k − h_des)`` is produced by β alone, ``β̇ = v_z / (∂z/∂β)``.
+  ``v_z = height_gain·(h_k − h_des + (F_k − F̄)/K)`` is produced by β alone,
+  ``β̇ = v_z / (∂z/∂β)``. The load term (``F_k`` the leg's load, ``F̄`` the mean load of the
+  legs in contact, ``K = LEG_SPRING_STIFFNESS``) makes each leg the seed's soft spring: at rest a
+  leg is ``(F_k − F̄)/K`` shorter than the set point, so stiff servos with integral height
+  control do not over-constrain the body (an unloaded stance leg extends until it bears load).
 * α and γ produce the horizontal foot velocity ``v_f − (∂p_xy/∂β)·β̇`` (the β motion's radial
   side effect is compensated): α moves the foot tangentially, γ radially (their Jacobian
   columns are orthogonal in the horizontal plane), giving ``q̇_prop``. The command is
@@ -39,6 +43,9 @@ from walknet_jax.types import Config, Params, Sensors
 
 #: Smallest |∂z/∂β| and |∂ρ/∂γ| used in the divisions (avoids singular postures), m.
 MIN_LEVER = 0.05
+#: Stiffness of the emulated leg spring along the dorso-ventral axis, N/m: a leg carrying 20 N more
+#: than the mean of the loaded legs settles 1 cm shorter, an unloaded one 1 cm longer.
+LEG_SPRING_STIFFNESS = 2000.0
 #: Saturation of the stance joint velocities, rad/s.
 MAX_STANCE_SPEED = 4.0
 
@@ -72,16 +79,27 @@ def _safe(x: jax.Array) -> jax.Array:
     return jnp.where(x >= 0, jnp.maximum(x, MIN_LEVER), jnp.minimum(x, -MIN_LEVER))
 
 
-def propulsive_velocities(params: Params, sensors: Sensors) -> jax.Array:
+def propulsive_velocities(
+    params: Params, sensors: Sensors, body_velocity: jax.Array | None = None
+) -> jax.Array:
     """(6, 3) joint velocities moving each grounded foot as the commanded body motion requires,
-    with β doing height control only (see module docstring), rad/s."""
+    with β doing height control only (see module docstring), rad/s.
+
+    ``body_velocity`` (2,) (forward m/s, yaw rate rad/s; the controller's ``o_walk``-gated
+    command) overrides ``(params.velocity, params.yaw_rate)`` when given.
+    """
     q, p = sensors.joint_angles, sensors.foot_positions
     jac = leg_jacobian(q)
-    v, w = params.velocity, params.yaw_rate
+    if body_velocity is None:
+        v, w = params.velocity, params.yaw_rate
+    else:
+        v, w = body_velocity[0], body_velocity[1]
     v_foot = jnp.stack([-v + w * p[:, 1], -w * p[:, 0]], axis=-1)  # (6, 2) horizontal
     # Height control (β): each leg a spring along the dorso-ventral axis.
     height_k = -p[:, 2] + FOOT_RADIUS
-    v_z = params.stance.height_gain * (height_k - params.stance.body_height)
+    mean_load = jnp.sum(sensors.load) / jnp.maximum(jnp.sum(sensors.contact), 1.0)
+    spring = (sensors.load - mean_load) / LEG_SPRING_STIFFNESS
+    v_z = params.stance.height_gain * (height_k - params.stance.body_height + spring)
     beta_dot = v_z / _safe(jac[:, 2, 1])
     v_xy = v_foot - jac[:, :2, 1] * beta_dot[:, None]
     # α: tangential, γ: radial (orthogonal Jacobian columns in the horizontal plane), so each
@@ -92,20 +110,26 @@ def propulsive_velocities(params: Params, sensors: Sensors) -> jax.Array:
     return jnp.stack([alpha_dot, beta_dot, gamma_dot], axis=-1)
 
 
-def stance_joint_velocities(params: Params, cfg: Config, sensors: Sensors) -> jax.Array:
+def stance_joint_velocities(
+    params: Params, cfg: Config, sensors: Sensors, body_velocity: jax.Array | None = None
+) -> jax.Array:
     """Stance-net output on the MJX body, (6, 3) rad/s, for every leg (the controller gates it).
 
     Args:
         params: ``velocity``, ``yaw_rate``, ``stance.velocity_feedback`` (vf),
             ``stance.propulsion_gain`` (pg), ``stance.height_gain`` (1/s), ``stance.body_height``.
         cfg: unused (kept for the controller's calling convention).
-        sensors: joint angles and velocities (6, 3), foot positions (6, 3).
+        sensors: joint angles and velocities (6, 3), foot positions (6, 3), load and contact (6,)
+            (leg-spring load sharing).
+        body_velocity: optional (2,) commanded forward speed (m/s) and yaw rate (rad/s), e.g. the
+            controller's ``stance_net.body_velocity_command`` (gated by the walk unit); default
+            ``(params.velocity, params.yaw_rate)``.
 
     Returns:
         (6, 3) α̇, β̇, γ̇: α and γ ``vf·q̇_s + pg·(q̇_prop − q̇_s)``; β height control.
     """
     del cfg
-    prop = propulsive_velocities(params, sensors)
+    prop = propulsive_velocities(params, sensors, body_velocity)
     vf, pg = params.stance.velocity_feedback, params.stance.propulsion_gain
     measured = sensors.joint_velocities
     feedback = vf * measured + pg * (prop - measured)
