@@ -185,3 +185,39 @@ def test_rule4_target(seed_params):
     )
     closed = target_net.rule4_target(far, aep, pep, jnp.zeros((6, 6)), r)
     np.testing.assert_allclose(closed, aep, atol=1e-6)
+
+
+def test_rule5_load_shifts_own_pep_back_and_coactivates(seed_params):
+    from walknet_jax import pep
+
+    r = seed_params.rules
+    mask = jnp.ones(6)
+    even = jnp.full(6, 20.0)
+    np.testing.assert_allclose(pep.relative_load(even, mask), 0.0, atol=1e-6)
+    loaded = even.at[I("L2")].set(40.0)
+    rel = pep.relative_load(loaded, mask)
+    assert float(rel[I("L2")]) > 0.5
+    signal = pep.load_signal(rel, r)
+    shift = np.asarray(rules.rule5(signal, jnp.zeros(6), r))
+    # Only the diagonal: the leg's own PEP; more load → shift to the rear (negative).
+    assert np.all(shift[~np.eye(6, dtype=bool)] == 0)
+    assert shift[I("L2"), I("L2")] < 0
+    # Coactivation: a neighbour's supra-threshold load raises the local signal of L1, L3, R2.
+    for k in ("L1", "L3", "R2"):
+        assert float(signal[I(k)]) > float(rel[I(k)])
+    assert float(signal[I("R1")]) == pytest.approx(float(rel[I("R1")]))
+    # No load effect during swing.
+    assert np.all(np.asarray(rules.rule5(signal, jnp.ones(6), r)) == 0)
+
+
+def test_pep_threshold_clips_to_minimum_step_and_workspace(seed_params):
+    from walknet_jax import pep
+
+    sw, r = seed_params.swing, seed_params.rules
+    big_forward = pep.pep_threshold(sw.pep_x_fw, sw.aep_x_fw, jnp.full(6, 1.0), 1.0, r)
+    np.testing.assert_allclose(big_forward, sw.aep_x_fw - r.pep_min_length, atol=1e-6)
+    big_back = pep.pep_threshold(sw.pep_x_fw, sw.aep_x_fw, jnp.full(6, -1.0), 1.0, r)
+    np.testing.assert_allclose(big_back, sw.pep_x_fw - r.pep_max_backshift, atol=1e-6)
+    # Backward walking mirrors the direction: a positive shift moves the threshold backward.
+    bw = pep.pep_threshold(sw.pep_x_bw, sw.aep_x_bw, jnp.full(6, 0.05), -1.0, r)
+    np.testing.assert_allclose(bw, sw.pep_x_bw - 0.05, atol=1e-6)
