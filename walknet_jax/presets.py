@@ -64,7 +64,7 @@ def _swing_seed2013() -> dict:
         gain=np.array([12.0, 12.0, 12.0]),
         max_speed=np.array(6.0),
         crosstalk=np.array(1.0),
-        lift=np.array(3.0),
+        lift=np.array(0.6),
         lift_tau=np.array([0.05, 0.15]),
         target_depth=np.array(0.03),
         aep_x_fw=centre + half,

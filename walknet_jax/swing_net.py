@@ -22,9 +22,11 @@ import jax.numpy as jnp
 from walknet_jax import kinematics
 from walknet_jax.types import Config, SwingParams
 
-#: Scale of the lift elements of Swing-nets 2 and 3: the fast-minus-slow bump of net 2 peaks near
-#: 0.4 and the high-pass of net 3 starts at 1, so ×4 gives a peak β drive of about (1.5–4)·lift.
-LIFT_ELEMENT_GAIN = 4.0
+
+def _bump_peak(tau_fast: jnp.ndarray, tau_slow: jnp.ndarray) -> jnp.ndarray:
+    """Peak of ``exp(−t/τs) − exp(−t/τf)``, the step response of fast-minus-slow low-pass filters."""
+    t_peak = jnp.log(tau_slow / tau_fast) * tau_fast * tau_slow / (tau_slow - tau_fast)
+    return jnp.exp(-t_peak / tau_slow) - jnp.exp(-t_peak / tau_fast)
 
 
 def target_angles(aep_target_x: jnp.ndarray, swing: SwingParams, body_height: jnp.ndarray):
@@ -66,17 +68,18 @@ def swing_velocities(
         (6, 3) rad/s.
     """
     error = target_angles(aep_target_x, swing, body_height) - joint_angles
+    if cfg.swing_net == 2:
+        # Antagonistic element: fast excitation minus slow inhibition of the swing motivation
+        # raises the β reference first and lowers it again (peak offset = swing.lift, rad).
+        bump = jnp.maximum(lift_state[:, 0] - lift_state[:, 1], 0.0)
+        error = error.at[:, 1].add(swing.lift * bump / _bump_peak(*swing.lift_tau))
+    elif cfg.swing_net == 3:
+        # Hector: a rectified high-pass filter of the swing motivation (τ = lift_tau[1]) in the
+        # β controller (offset = swing.lift at swing onset, decaying).
+        error = error.at[:, 1].add(swing.lift * jnp.maximum(o_swing - lift_state[:, 1], 0.0))
     qdot = jnp.clip(swing.gain[None, :] * error, -swing.max_speed, swing.max_speed)
     if cfg.swing_net == 1:
         # β crosstalk from α: lifts the leg while α protracts (forward walking only).
         lift = swing.crosstalk * jnp.maximum(direction * qdot[:, 0], 0.0)
-    elif cfg.swing_net == 2:
-        # Antagonistic element: fast excitation minus slow inhibition of the swing motivation.
-        lift = (
-            swing.lift * LIFT_ELEMENT_GAIN * jnp.maximum(lift_state[:, 0] - lift_state[:, 1], 0.0)
-        )
-    else:
-        # Hector: rectified high-pass filter of the swing motivation (τ = lift_tau[1]).
-        lift = swing.lift * LIFT_ELEMENT_GAIN * jnp.maximum(o_swing - lift_state[:, 1], 0.0)
-    qdot = qdot.at[:, 1].add(lift)
+        qdot = qdot.at[:, 1].add(lift)
     return jnp.clip(qdot, -swing.max_speed, swing.max_speed)

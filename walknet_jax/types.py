@@ -132,7 +132,7 @@ class SwingParams(PyTreeNode):
         gain: (3,) proportional gains of the α, β, γ controllers, 1/s.
         max_speed: () joint-velocity saturation, rad/s.
         crosstalk: () Swing-net 1: β velocity per unit of α protraction velocity.
-        lift: () Swing-net 2/3: amplitude of the β lift element, rad/s.
+        lift: () Swing-net 2/3: peak offset of the β reference produced by the lift element, rad.
         lift_tau: (2,) Swing-net 2: fast and slow time constants of the antagonistic β element;
             Swing-net 3: ``lift_tau[1]`` is the high-pass time constant, s.
         target_depth: () the swing target lies this far below the ground, m (ensures touchdown).
