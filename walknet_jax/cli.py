@@ -1,5 +1,5 @@
 """The ``walknet`` console script (DESIGN §6.1): ``run``, ``sweep velocity``, ``sweep amputation``,
-``bench``. Every command takes ``--preset`` and ``--out``; long work shows a progress bar."""
+``sweep spec``, ``bench``. Every command takes ``--preset`` and ``--out``; long work shows a progress bar."""
 
 from __future__ import annotations
 
@@ -201,6 +201,37 @@ def cmd_sweep(args) -> int:
     return _sweep(args, masks, "amputation")
 
 
+def cmd_sweep_spec(args) -> int:
+    from walknet_jax import sweep_engine
+    from walknet_jax.sweep_spec import SpecError, SweepSpec, load_spec
+
+    out = Path(args.out)
+    try:
+        spec = load_spec(args.file)
+        if args.preset is not None:
+            spec = SweepSpec.from_dict(spec.to_dict() | {"preset": args.preset})
+    except (OSError, SpecError) as err:
+        raise SystemExit(f"error: {err}") from None
+    if args.resume and not (out / sweep_engine.STORE).exists():
+        raise SystemExit(f"error: --resume: {out / sweep_engine.STORE} does not exist")
+    try:
+        res = sweep_engine.run_spec(
+            spec,
+            out,
+            chunk_size=args.chunk,
+            progress=not args.no_progress,
+            overwrite=args.overwrite,
+        )
+    except sweep_engine.SweepError as err:
+        raise SystemExit(f"error: {err}") from None
+    print(
+        f"{res.n_runs} runs, {res.chunks_run} of {res.n_chunks} chunks run now "
+        f"({res.chunks_skipped} already done) in {res.wall_s:.1f} s ({res.runs_per_s:.1f} runs/s); "
+        f"wrote {res.path}, {out / 'summary.csv'}, {out / 'spec.json'}"
+    )
+    return 0
+
+
 def cmd_bench(args) -> int:
     from walknet_jax import benchmark
 
@@ -244,6 +275,32 @@ def build_parser() -> argparse.ArgumentParser:
                 "--masks", default="all", help="'all' (22 masks, ≤ 2 legs) or L2,R3,L2+R3"
             )
         p.set_defaults(func=cmd_sweep)
+
+    spec = sw_sub.add_parser(
+        "spec",
+        help="generic sweep from a JSON SweepSpec file (chunked, sharded, resumable)",
+        description="Run the sweep a JSON file describes (fields of walknet_jax.sweep_spec."
+        "SweepSpec) into DIR/dataset.zarr, DIR/summary.csv and DIR/spec.json.",
+        epilog="Resume: re-running the same command after an interruption skips the finished "
+        "chunks and yields the identical dataset. A store made by a different spec is refused "
+        "(use another --out, or --overwrite).",
+    )
+    spec.add_argument("file", help="JSON spec file")
+    spec.add_argument("--out", default="results/spec", help="output directory")
+    spec.add_argument(
+        "--preset",
+        default=None,
+        choices=presets.PRESETS,
+        help="override the spec's preset (default: the spec's own, else "
+        f"{presets.DEFAULT_PRESET!r})",
+    )
+    spec.add_argument("--chunk", type=int, default=None, help="runs per batch (default: auto)")
+    spec.add_argument(
+        "--resume", action="store_true", help="require an existing store in --out to continue"
+    )
+    spec.add_argument("--overwrite", action="store_true", help="discard an existing store")
+    spec.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    spec.set_defaults(func=cmd_sweep_spec)
 
     bench = sub.add_parser("bench", help="throughput of the closed loop (kinematic body)")
     bench.add_argument("--body", default="kinematic", choices=("kinematic",), help="body model")
