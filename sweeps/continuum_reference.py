@@ -55,6 +55,7 @@ for name in args.presets.split(","):
     )
     by_v = s.groupby("velocity")
     period, swing = by_v["period_s"].median().to_numpy(), by_v["swing_s"].median().to_numpy()
+    delay = by_v["delay31_chain_s"].median().to_numpy()
     rows.append(
         {
             "preset": name,
@@ -65,12 +66,15 @@ for name in args.presets.split(","):
             ),
             "fastest tcs (min, ≥ 0.7)": fast["tcs"].min(),
             "fastest frac_3down (min, ≥ 0.95)": fast["frac_3down"].min(),
-            "fastest contralateral |phase − 0.5| (max, ≤ 0.15)": np.nanmax(np.abs(contra - 0.5)),
+            "fastest contralateral phase error abs(φ − 0.5) (max, ≤ 0.15)": np.nanmax(np.abs(contra - 0.5)),
             "period monotonic": bool(np.all(np.diff(period) < 0)),
             "swing CV (≤ 0.15)": swing.std() / swing.mean(),
             "swing (s)": f"{swing.min():.2f}–{swing.max():.2f}",
             "period (s)": f"{period.max():.2f}–{period.min():.2f}",
-            "falls": int(s["fell"].sum()),
+            "delay 3-1 / period, slowest third (max, ≤ 0.6)": float(np.max(delay[:5] / period[:5])),
+        "delay 3-1 range / period range, slowest third (≤ 0.25)": float(np.ptp(delay[:5]) / np.ptp(period[:5])),
+        "delay 3-1 / period at fastest (≈ 1)": float(delay[-1] / period[-1]),
+        "falls": int(s["fell"].sum()),
         }
     )
 

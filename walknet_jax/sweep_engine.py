@@ -328,6 +328,8 @@ def run_spec(
                 f"{len(devices)}: new chunks may differ from old ones in the last float bits",
                 stacklevel=2,
             )
+        if group.attrs.get("git_sha") != io.git_sha():
+            warnings.warn(f"{path} was started by code {group.attrs.get('git_sha')}", stacklevel=2)
         chunk_size = stored
     chunk_size = chunk_size or auto_chunk_size(spec, n, devices)
     if chunk_size % len(devices):
