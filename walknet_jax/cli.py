@@ -143,7 +143,11 @@ def _sweep(args, masks, name: str) -> int:
     cfg = _config(args)
     params = presets.get_preset(args.preset)
     try:
-        velocities = sweep.parse_values(args.velocities)
+        spec = args.velocities
+        if spec is None:  # 16 velocities over the preset's documented range
+            lo, hi = presets.VELOCITY_RANGE[args.preset]
+            spec = f"{lo}:{hi}:16"
+        velocities = sweep.parse_values(spec)
         batched, table = sweep.grid(params, velocities, args.seeds, masks=masks, seed=args.seed)
     except ValueError as err:
         raise SystemExit(f"error: {err}") from None
@@ -265,7 +269,10 @@ def build_parser() -> argparse.ArgumentParser:
         p = sw_sub.add_parser(kind, help=help_)
         _common(p, f"results/{kind}")
         p.add_argument(
-            "--velocities", default="0.05:0.6:16", help="start:stop:count or a,b,c (m/s)"
+            "--velocities",
+            default=None,
+            help="start:stop:count or a,b,c (m/s); default: 16 over the preset's range "
+            "(tuned 0.05–0.75, seed2013 and hector2021 0.05–0.6)",
         )
         p.add_argument("--seeds", type=int, default=4, help="start postures per configuration")
         p.add_argument("--seed", type=int, default=0, help="base seed")
