@@ -52,10 +52,19 @@ def channel_inputs(o_forward, o_leg, o_target_fw, params: Params) -> jnp.ndarray
     """
     masks = rules.edge_masks(params.rules)
     both = o_leg[:, None] * o_leg[None, :]
-    base = jnp.broadcast_to(o_forward * both, (T.N_RULES, 6, 6))
-    base = base.at[3].set(o_target_fw[None, :] * both)
+    forward = o_forward * both
     missing_middle = pep.middle_leg_missing(params.leg_mask)
-    base = base.at[5].set(o_forward * missing_middle[None, :] * o_leg[:, None] * o_leg[None, :])
+    # Channel order: rules 1, 2, 3, 4, 5, middle-leg influence (types.RULE_NAMES).
+    base = jnp.stack(
+        [
+            forward,
+            forward,
+            forward,
+            o_target_fw[None, :] * both,
+            forward,
+            forward * missing_middle[None, :],
+        ]
+    )
     return masks * base
 
 

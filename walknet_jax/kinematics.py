@@ -67,7 +67,7 @@ def inverse_kinematics(foot_positions: jnp.ndarray) -> tuple[jnp.ndarray, jnp.nd
     rel = foot_positions - jnp.asarray(legs.COXA_POSITIONS)
     heading = jnp.arctan2(rel[:, 1], rel[:, 0])
     # α = SIDE·(MOUNT_YAW − heading), wrapped to (−π, π].
-    alpha = legs.SIDE * jnp.angle(jnp.exp(1j * (legs.MOUNT_YAW - heading)))
+    alpha = legs.SIDE * (jnp.remainder(legs.MOUNT_YAW - heading + jnp.pi, 2 * jnp.pi) - jnp.pi)
     radial = jnp.sqrt(rel[:, 0] ** 2 + rel[:, 1] ** 2 + _EPS**2) - c
     height = rel[:, 2]
     dist = jnp.sqrt(radial**2 + height**2 + _EPS**2)

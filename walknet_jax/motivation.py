@@ -123,13 +123,12 @@ def command_inputs(velocity: jnp.ndarray, leg_mask: jnp.ndarray, stand_below: fl
     """
     walking = (jnp.abs(velocity) > stand_below).astype(jnp.float32)
     fwd = (velocity >= 0).astype(jnp.float32)
-    inp = jnp.zeros(T.N_UNITS)
     # ±1 command inputs: strong enough to switch a self-exciting WTA pair, weaker than its
     # saturated self-excitation plus mutual inhibition, so a switch takes a few τ.
-    inp = inp.at[T.WALK].set(2 * walking - 1).at[T.STAND].set(1 - 2 * walking)
-    inp = inp.at[T.FORWARD].set(2 * fwd - 1).at[T.BACKWARD].set(1 - 2 * fwd)
-    legs = T.N_GLOBAL_UNITS + T.LEG * 6 + jnp.arange(6)
-    return inp.at[legs].set(-5.0 * (1.0 - leg_mask))
+    # Built by concatenation in unit order (walk, stand, forward, backward, leg ×6, rest).
+    global_in = jnp.stack([2 * walking - 1, 1 - 2 * walking, 2 * fwd - 1, 1 - 2 * fwd])
+    rest = jnp.zeros(T.N_UNITS - T.N_GLOBAL_UNITS - 6)
+    return jnp.concatenate([global_in, -5.0 * (1.0 - leg_mask), rest])
 
 
 def sensor_inputs(
@@ -147,10 +146,11 @@ def sensor_inputs(
     """
     swing_in = gain * (PEP_OVER_CONTACT * pep_sensor - touchdown)
     stance_in = gain * (touchdown - PEP_OVER_CONTACT * pep_sensor)
-    inp = jnp.zeros(T.N_UNITS)
-    sw = T.N_GLOBAL_UNITS + T.SWING * 6 + jnp.arange(6)
-    st = T.N_GLOBAL_UNITS + T.STANCE * 6 + jnp.arange(6)
-    return inp.at[sw].set(swing_in).at[st].set(stance_in)
+    # Unit order: global, leg ×6, swing ×6, stance ×6, targets ×12 (types.leg_unit).
+    assert T.SWING == T.LEG + 1 and T.STANCE == T.SWING + 1
+    zeros = jnp.zeros(T.N_GLOBAL_UNITS + 6 * T.SWING)
+    tail = jnp.zeros(T.N_UNITS - T.N_GLOBAL_UNITS - 6 * (T.STANCE + 1))
+    return jnp.concatenate([zeros, swing_in, stance_in, tail])
 
 
 def leg_outputs(activation: jnp.ndarray) -> jnp.ndarray:

@@ -66,5 +66,5 @@ def stance_velocities(
     if cfg.body == "mjx":
         from walknet_jax.bodies import mjx_stance
 
-        return mjx_stance.stance_joint_velocities(params, cfg, sensors)
+        return mjx_stance.stance_joint_velocities(params, cfg, sensors, body_velocity)
     return kinematic_stance_velocities(sensors, body_velocity, params, cfg)

@@ -80,6 +80,14 @@ def _contact(foot_z_world: jnp.ndarray, params: Params, cfg: Config) -> jnp.ndar
     return gates.above(CONTACT_TOLERANCE - foot_z_world, cfg, 0.01) * params.leg_mask
 
 
+def _solve3(m: jnp.ndarray, b: jnp.ndarray) -> jnp.ndarray:
+    """Solve a 3×3 system by the adjugate (cheaper than a batched LAPACK call per hexapod)."""
+    cof = jnp.cross(m[1], m[2]), jnp.cross(m[2], m[0]), jnp.cross(m[0], m[1])
+    adj = jnp.stack(cof, axis=1)  # columns are the cofactor rows: adj(m) = cofactorsᵀ
+    det = jnp.dot(m[0], cof[0])
+    return adj @ b / det
+
+
 def static_load(feet_xy: jnp.ndarray, contact: jnp.ndarray, weight: float) -> jnp.ndarray:
     """Minimum-norm foot normal forces balancing the weight at the origin, (6,) N.
 
@@ -89,7 +97,7 @@ def static_load(feet_xy: jnp.ndarray, contact: jnp.ndarray, weight: float) -> jn
     a = jnp.stack([jnp.ones(6), feet_xy[:, 0], feet_xy[:, 1]]) * contact[None, :]
     b = jnp.array([weight, 0.0, 0.0])
     gram = a @ a.T + 1e-6 * jnp.eye(3)
-    force = jnp.maximum(a.T @ jnp.linalg.solve(gram, b), 0.0) * contact
+    force = jnp.maximum(a.T @ _solve3(gram, b), 0.0) * contact
     return weight * force / jnp.maximum(jnp.sum(force), 1e-9)
 
 
