@@ -213,3 +213,24 @@ def test_readme_test_command_is_what_ci_runs():
     ci = (ROOT / ".ci" / "run").read_text()
     assert commands[1] in ci
     assert "walknet sweep velocity" in commands[0]
+
+
+def test_cli_bench_prints_one_json_object(capsys, tmp_path):
+    assert (
+        cli.main(
+            [
+                "bench",
+                "--batch",
+                "8",
+                "--duration",
+                "0.2",
+                "--json",
+                "--plot",
+                str(tmp_path / "bench.png"),
+            ]
+        )
+        == 0
+    )
+    result = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert result["batch"] == 8 and result["device"] and result["env_steps_per_s"] > 0
+    assert (tmp_path / "bench.png").exists()

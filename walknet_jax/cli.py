@@ -239,8 +239,23 @@ def cmd_sweep_spec(args) -> int:
 def cmd_bench(args) -> int:
     from walknet_jax import benchmark
 
-    result = benchmark.kinematic_throughput(args.batch, duration=args.duration, preset=args.preset)
-    print(json.dumps(result) if args.json else benchmark.format_result(result))
+    try:
+        batches = [int(b) for b in str(args.batch).split(",")]
+    except ValueError:
+        raise SystemExit(f"error: --batch must be an integer or a list a,b,c; got {args.batch!r}")
+    results = []
+    for batch in batches:
+        if args.body == "mjx":
+            r = benchmark.mjx_throughput(batch, duration=args.duration, preset=args.preset)
+        else:
+            r = benchmark.kinematic_throughput(batch, duration=args.duration, preset=args.preset)
+        results.append(r)
+        if not args.json:
+            print(benchmark.format_result(r), flush=True)
+    if args.json:
+        print(json.dumps(results[0] if len(results) == 1 else results))
+    if args.plot:
+        benchmark.plot_throughput(results, args.plot)
     return 0
 
 
@@ -309,9 +324,12 @@ def build_parser() -> argparse.ArgumentParser:
     spec.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     spec.set_defaults(func=cmd_sweep_spec)
 
-    bench = sub.add_parser("bench", help="throughput of the closed loop (kinematic body)")
-    bench.add_argument("--body", default="kinematic", choices=("kinematic",), help="body model")
-    bench.add_argument("--batch", type=int, default=4096, help="configurations per batch")
+    bench = sub.add_parser(
+        "bench", help="closed-loop throughput (kinematic; mjx also times bare mjx.step)"
+    )
+    bench.add_argument("--body", default="kinematic", choices=("kinematic", "mjx"), help="body")
+    bench.add_argument("--batch", default="4096", help="configurations per batch, or a,b,c")
+    bench.add_argument("--plot", default=None, help="write a throughput-vs-batch PNG here")
     bench.add_argument(
         "--duration", type=float, default=2.0, help="simulated seconds per timing run"
     )
