@@ -1,5 +1,5 @@
 """The ``walknet`` console script (DESIGN §6.1): ``run``, ``sweep velocity``, ``sweep amputation``,
-``sweep spec``, ``bench``. Every command takes ``--preset`` and ``--out``; long work shows a progress bar."""
+``sweep spec``, ``bench``, ``fit``. Every command takes ``--preset`` and ``--out``; long work shows a progress bar."""
 
 from __future__ import annotations
 
@@ -259,6 +259,27 @@ def cmd_bench(args) -> int:
     return 0
 
 
+def cmd_fit(args) -> int:
+    from walknet_jax import fit_report
+
+    try:
+        doc = fit_report.run(
+            args.target,
+            args.out,
+            steps=args.steps,
+            starts=args.starts,
+            grad=args.grad,
+            seed=args.seed,
+            progress=not args.no_progress,
+        )
+    except ValueError as err:
+        raise SystemExit(f"error: {err}") from None
+    params = {k: round(v["value"], 4) for k, v in doc["fitted_params"].items()}
+    print(json.dumps({"target": args.target, "best_loss": doc["best_loss"], "params": params}))
+    print(f"wrote {Path(args.out) / 'fit.json'}, params.json, loss.png, before_after.png")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="walknet", description="Walknet stick-insect walking controller in JAX"
@@ -338,6 +359,28 @@ def build_parser() -> argparse.ArgumentParser:
     )
     bench.add_argument("--json", action="store_true", help="print one JSON object")
     bench.set_defaults(func=cmd_bench)
+
+    fit = sub.add_parser(
+        "fit",
+        help="fit parameters to synthetic, fly or stick-insect targets (DESIGN §7)",
+        description="Multi-start fit (optax Adam, gradient clipping, bounded parameters, early "
+        "stopping, resumable checkpoint in --out) of a relaxed, truncated Walknet rollout "
+        "(tuned preset, kinematic body) to target gait statistics; writes DIR/fit.json, "
+        "params.json, loss.png, before_after.png.",
+    )
+    fit.add_argument("--target", required=True, choices=("synthetic", "fly", "stick"))
+    fit.add_argument("--out", default="results/fit", help="output directory")
+    fit.add_argument("--steps", type=int, default=120, help="optimiser steps (default 120)")
+    fit.add_argument("--starts", type=int, default=8, help="random starts, vmapped (default 8)")
+    fit.add_argument(
+        "--grad",
+        default="es",
+        choices=("es", "ad"),
+        help="gradient: 'es' smoothed estimate (default) or 'ad' autodiff (short horizons only)",
+    )
+    fit.add_argument("--seed", type=int, default=0, help="seed of starts and ES perturbations")
+    fit.add_argument("--no-progress", action="store_true", help="hide the progress line")
+    fit.set_defaults(func=cmd_fit)
     return parser
 
 

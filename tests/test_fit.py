@@ -1,0 +1,194 @@
+"""Fitting (DESIGN §7): soft→hard convergence, gradients vs finite differences, differentiable
+gait statistics vs gait.py, the fly extractor, the optimiser machinery and parameter recovery."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from walknet_jax import fit, fly, gait, gait_soft, presets, relax, rollout
+from walknet_jax.types import Config
+
+KEYS = ("period_s", "swing_s", "duty", "phase_L2", "phase_L3", "phase_R1", "phase_R2", "phase_R3")
+
+
+def _deviation(a: dict, b: dict) -> float:
+    """Max deviation: durations relative to period, duty absolute, phases circular."""
+    dev = [abs(a["period_s"] - b["period_s"]) / b["period_s"]]
+    dev += [abs(a["swing_s"] - b["swing_s"]) / b["period_s"], abs(a["duty"] - b["duty"])]
+    dev += [float(gait.circular_distance(a[k], b[k])) for k in KEYS[3:]]
+    return max(dev)
+
+
+def test_soft_rollout_converges_to_hard():
+    """Gait statistics of the soft controller approach the hard ones as tau_soft → 0."""
+    params = presets.get_preset("tuned", 0.7)
+    stats = {}
+    for tau in (None, 0.3, 0.03, 0.01):
+        cfg = Config(duration=12.0, soft=tau is not None, tau_soft=tau or 0.05)
+        sw = np.asarray(rollout.rollout(params, cfg, jax.random.key(0)).swinging)
+        stats[tau] = gait.summarize(sw, cfg.ctrl_dt, transient=4.0)
+    dev = {tau: _deviation(stats[tau], stats[None]) for tau in (0.3, 0.03, 0.01)}
+    assert dev[0.03] < dev[0.3] and dev[0.01] < dev[0.3], dev
+    assert dev[0.03] < 0.04 and dev[0.01] < 0.04, dev
+
+
+def test_gradients_agree_with_finite_differences():
+    """Reverse-mode gradients of a relaxed short-horizon rollout match central differences."""
+    params = presets.get_preset("tuned", 0.7)
+    cfg = Config(soft=True, tau_soft=0.5)
+
+    def f(theta):
+        p = params.replace(
+            velocity=theta[1], swing=params.swing.replace(gain=params.swing.gain * theta[0])
+        )
+        rec = relax.simulate_window(p, cfg, 0.0, 0.5)
+        return jnp.mean(rec.swinging) + jnp.mean(rec.x)
+
+    theta = jnp.array([1.0, 0.7])
+    g = np.asarray(jax.jit(jax.grad(f))(theta))
+    ff = jax.jit(f)
+    h = 1e-3
+    fd = np.array([(ff(theta + e) - ff(theta - e)) / (2 * h) for e in jnp.eye(2) * h])
+    assert np.all(np.isfinite(g))
+    np.testing.assert_allclose(g, fd, rtol=0.05, atol=2e-3)
+
+
+def _pattern(phases, duty, period=1.0, dt=0.01, duration=20.0, jitter=0.0, seed=0):
+    """Hard (T, 6) record: leg k swings from phase_k·P for (1 − duty)·P each cycle."""
+    t = np.arange(round(duration / dt)) * dt
+    rng = np.random.default_rng(seed)
+    sw = np.zeros((t.size, 6))
+    for k, ph in enumerate(phases):
+        onsets = np.arange(-1, duration / period + 1) * period + ph * period
+        onsets = onsets + jitter * rng.standard_normal(onsets.size)
+        for o in onsets:
+            sw[(t >= o) & (t < o + (1 - duty) * period), k] = 1.0
+    return sw
+
+
+@pytest.mark.parametrize(
+    "phases,duty,jitter",
+    [
+        ((0, 0.5, 0, 0.5, 0, 0.5), 0.6, 0.0),
+        ((0, 0.58, 0.13, 0.49, 0.08, 0.66), 0.62, 0.01),
+        ((0, 5 / 6, 2 / 3, 0.5, 1 / 3, 1 / 6), 0.85, 0.02),
+    ],
+)
+def test_soft_statistics_match_gait_py(phases, duty, jitter):
+    sw = _pattern(phases, duty, period=1.1, jitter=jitter)
+    hard = gait.summarize(sw, 0.01, transient=0.0)
+    soft = {
+        k: float(v)
+        for k, v in gait_soft.soft_summary(jnp.asarray(sw), 0.01).items()
+        if jnp.ndim(v) == 0
+    }
+    assert _deviation(soft, hard) < 0.02
+    for k in ("frac_3down", "frac_4down", "frac_5down", "tcs"):
+        assert abs(soft[k] - hard[k]) < 0.03, k
+    assert abs(soft["delay31_s"] - hard["delay31_s"]) < 0.03 * hard["period_s"]
+    for a, b, ev in ((2, 1, "stance"), (1, 0, "swing"), (0, 3, "stance")):
+        h = gait.coupling_efficacy(sw, 0.01, a, b, sender_event=ev, transient=0.0)
+        s = float(gait_soft.coupling_efficacy(jnp.asarray(sw), 0.01, a, b, (0.0, 0.3), ev))
+        assert abs(h - s) < 0.06, (a, b, ev, h, s)
+
+
+def test_duerr_efficacy_ideal_tripod():
+    sw = jnp.asarray(_pattern((0, 0.5, 0, 0.5, 0, 0.5), 0.6))
+    # Rule 1: L1 never starts a swing while L2 swings → inhibitory efficacy 1.
+    assert float(gait_soft.duerr_efficacy(sw, 0.01, 1, 0, (0.0, 0.3), "swing", True)) > 0.99
+    # Rule 2: after L2's touchdown, L1 lifts off within 0.1 s every time → excitatory 1.
+    assert float(gait_soft.duerr_efficacy(sw, 0.01, 1, 0, (0.0, 0.1), "stance", False)) > 0.95
+
+
+def test_soft_statistics_on_fly_clip_and_gradients_finite():
+    sw, dt = fly.clip_record()
+    t0 = round(fly.TRANSIENT / dt)
+    hard = gait.summarize(sw[t0:], dt, transient=0.0)
+    soft = gait_soft.soft_summary(jnp.asarray(sw[t0:]), dt)
+    assert _deviation({k: float(soft[k]) for k in KEYS}, hard) < 0.05
+    g = jax.grad(lambda s: gait_soft.soft_summary(s, dt)["phase_L2"])(jnp.asarray(sw[t0:]))
+    assert np.all(np.isfinite(np.asarray(g)))
+
+
+def test_fly_extractor_reproduces_clip_statistics():
+    stats = fly.clip_stats()
+    for k in ("period_s", "swing_s", "duty"):
+        lo, hi = fly.EXPECTED[k]
+        assert lo <= stats[k] <= hi, (k, stats[k])
+    for k in ("phase_L2", "phase_L3", "phase_R1", "phase_R2", "phase_R3"):
+        assert gait.circular_distance(stats[k], fly.EXPECTED[k]) < 0.05, (k, stats[k])
+    assert stats["n_steps"] >= 60
+    # The extractor on a smooth synthetic step cycle: the tip moves forward (swing) during
+    # 30 % of each 90 ms cycle and back during the rest, with zero velocity at the turns.
+    t = np.arange(330) / 330.0
+    ph = np.mod(t / 0.09, 1.0)
+    x = np.where(
+        ph < 0.3, 0.5 - 0.5 * np.cos(np.pi * ph / 0.3), 0.5 + 0.5 * np.cos(np.pi * (ph - 0.3) / 0.7)
+    )
+    sw = fly.extract_swing(np.tile(x[:, None], (1, 6)), 330.0)
+    # Sampling and smoothing lengthen a fast forward stroke by about one frame per cycle.
+    assert 0.31 <= sw[30:-30].mean() < 0.37  # true forward fraction 0.311
+
+
+def test_length_and_time_scaling_consistent():
+    """The fly's stance speed maps to a model velocity inside the fly fit's bounds."""
+    v_model = fly.stance_speed() * 1e-3 / (fly.length_scale() / fly.TIME_SCALE)
+    assert 0.5 < v_model < 0.95
+    assert 1e-3 < fly.length_scale() < 1e-2
+
+
+def _toy():
+    specs = (fit.ParamSpec("a", "velocity", 0.0, 2.0), fit.ParamSpec("b", "yaw_rate", -1.0, 1.0))
+    target = jnp.array([1.3, -0.4])
+    return specs, lambda th: jnp.sum(((th - target) / jnp.array([0.1, 0.05])) ** 2), target
+
+
+@pytest.mark.parametrize("grad", ["ad", "es"])
+def test_fit_machinery_bounds_and_early_stopping(grad):
+    specs, loss, target = _toy()
+    init = fit.random_starts(specs, 8, seed=3)
+    cfg = fit.FitConfig(steps=300, lr=0.2, lr_final=0.01, grad=grad, es_pairs=8, patience=30)
+    res = fit.fit(loss, specs, init, cfg)
+    np.testing.assert_allclose(res.theta, target, atol=0.03)
+    assert res.best_theta.shape == (8, 2) and res.history.shape[1] == 8
+    assert np.all(res.best_theta[:, 0] >= 0) and np.all(res.best_theta[:, 0] <= 2)
+    assert res.steps_run < 300  # early stopping froze every start
+
+
+def test_checkpoint_resume_gives_identical_result(tmp_path):
+    """A fit killed after its step-10 checkpoint resumes there and ends as an uninterrupted one."""
+    specs, loss, _ = _toy()
+    init = fit.random_starts(specs, 4, seed=1)
+    cfg = fit.FitConfig(steps=20, grad="es", checkpoint_every=5, patience=99)
+    full = fit.fit(loss, specs, init, cfg)
+
+    def kill(step, _):
+        if step == 11:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        fit.fit(loss, specs, init, cfg, checkpoint_dir=tmp_path, progress=kill)
+    seen = []
+    resumed = fit.fit(loss, specs, init, cfg, tmp_path, progress=lambda s, _: seen.append(s))
+    assert seen[0] == 10 and resumed.history.shape == (20, 4)
+    np.testing.assert_allclose(resumed.best_loss, full.best_loss, rtol=1e-6)
+    np.testing.assert_allclose(resumed.best_theta, full.best_theta, rtol=1e-6)
+    other = fit.FitConfig(steps=20, grad="es", checkpoint_every=5, patience=99, seed=1)
+    fresh = fit.fit(loss, specs, init, other, tmp_path, progress=lambda s, _: seen.append(s))
+    assert fresh.history.shape == (20, 4)  # a checkpoint of other settings is not reused
+
+
+@pytest.mark.slow
+def test_parameter_recovery_synthetic():
+    """≥ 3 parameters recovered within 5 % from 8 vmapped random starts."""
+    from walknet_jax import fit_targets
+
+    problem = fit_targets.synthetic()
+    init = fit.random_starts(problem.specs, 8, seed=1)
+    cfg = fit.FitConfig(steps=150, lr=0.1, es_pairs=6, patience=40)
+    res = fit.fit(problem.loss, problem.specs, init, cfg)
+    rel = np.abs(res.theta - np.asarray(problem.truth)) / np.abs(problem.truth)
+    assert np.all(rel < 0.05), (res.theta, problem.truth, rel)

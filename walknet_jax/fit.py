@@ -1,0 +1,332 @@
+"""Fitting Params to target statistics (DESIGN §7): the jit boundary of fitting.
+
+A fit has
+
+- a list of :class:`ParamSpec` — which Params fields are free, their bounds and units; the
+  optimiser works on unconstrained ``u`` with ``θ = lo + (hi − lo)·sigmoid(u)`` (bounded
+  reparametrisation);
+- a loss ``loss_fn(theta) -> scalar`` in pure JAX (``theta``: (P,) physical values), usually
+  weighted squared differences of differentiable gait statistics (``gait_soft``) of a relaxed,
+  truncated rollout (``relax``) against targets (``fit_targets``);
+- optax Adam with global-norm gradient clipping, run for several random starts at once
+  (``vmap`` over starts), with per-start early stopping (a start freezes after ``patience``
+  steps without improving its best loss by ``min_delta``), and checkpoint / resume of long fits
+  (``DIR/checkpoint.npz`` + ``checkpoint.json``, written every ``checkpoint_every`` steps).
+
+Two gradient estimators share everything else:
+
+- ``grad='ad'``: reverse-mode automatic differentiation through the relaxed rollout;
+- ``grad='es'``: antithetic Gaussian smoothing (evolution-strategies estimate of the gradient of
+  the loss smoothed at scale ``es_sigma`` in ``u``), the gradient-free baseline. The relaxed
+  Walknet rollout is only piecewise smooth (``relax`` lists the hard decisions left) and its
+  gradients explode over windows longer than about a second, so the long-window fits of
+  ``walknet fit`` use ``'es'``; ``'ad'`` is exact on short horizons (tests).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+
+from walknet_jax.struct import get_path, set_path
+from walknet_jax.types import Params
+
+
+@dataclasses.dataclass(frozen=True)
+class ParamSpec:
+    """One free parameter of a fit.
+
+    Attributes:
+        name: short name (JSON key).
+        path: dotted Params path (``struct.get_path``), e.g. ``"swing.gain"``.
+        lo, hi: bounds of the physical value.
+        unit: unit of the physical value (``"1"`` for a dimensionless factor).
+        mode: ``'set'`` (field := θ, broadcast or at ``index``), ``'scale'`` (field := base·θ),
+            ``'shift'`` (field := base + θ).
+        index: element of a vector field that ``'set'`` replaces (None: the whole field).
+    """
+
+    name: str
+    path: str
+    lo: float
+    hi: float
+    unit: str = "1"
+    mode: str = "set"
+    index: int | None = None
+
+    def apply(self, params: Params, value: jax.Array) -> Params:
+        """Params with this parameter set to the physical ``value`` (scalar)."""
+        base = get_path(params, self.path)
+        if self.mode == "scale":
+            new = base * value
+        elif self.mode == "shift":
+            new = base + value
+        elif self.index is not None:
+            new = base.at[self.index].set(value)
+        else:
+            new = jnp.broadcast_to(value, jnp.shape(base)).astype(jnp.float32)
+        return set_path(params, self.path, new)
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+def apply_specs(params: Params, specs: tuple[ParamSpec, ...], theta: jax.Array) -> Params:
+    """Params with every free parameter set from ``theta`` (P,) physical values."""
+    for k, spec in enumerate(specs):
+        params = spec.apply(params, theta[k])
+    return params
+
+
+def _bounds(specs) -> tuple[jax.Array, jax.Array]:
+    return jnp.array([s.lo for s in specs]), jnp.array([s.hi for s in specs])
+
+
+def to_physical(specs, u: jax.Array) -> jax.Array:
+    """Unconstrained (..., P) → physical values inside the bounds."""
+    lo, hi = _bounds(specs)
+    return lo + (hi - lo) * jax.nn.sigmoid(u)
+
+
+def to_unconstrained(specs, theta) -> jax.Array:
+    """Physical (..., P) values (strictly inside the bounds) → unconstrained."""
+    lo, hi = _bounds(specs)
+    z = jnp.clip((jnp.asarray(theta) - lo) / (hi - lo), 1e-4, 1 - 1e-4)
+    return jnp.log(z) - jnp.log1p(-z)
+
+
+def random_starts(specs, n: int, seed: int = 0, margin: float = 0.05) -> np.ndarray:
+    """(n, P) uniform random physical starts inside the bounds (``margin`` of the range off)."""
+    lo, hi = (np.asarray(b) for b in _bounds(specs))
+    z = np.random.default_rng(seed).uniform(margin, 1 - margin, (n, len(specs)))
+    return lo + (hi - lo) * z
+
+
+@dataclasses.dataclass(frozen=True)
+class FitConfig:
+    """Optimiser settings (static).
+
+    Attributes:
+        steps: maximum optimiser steps.
+        lr: Adam learning rate (in unconstrained units).
+        clip: global-norm gradient clip.
+        grad: ``'ad'`` or ``'es'`` (module doc).
+        lr_final: learning rate at the last step (cosine decay from ``lr``).
+        es_sigma: smoothing scale of ``'es'`` in unconstrained units at the first step.
+        es_sigma_final: smoothing scale at the last step (geometric annealing).
+        es_pairs: antithetic perturbation pairs per start and step.
+        patience: steps without improvement before a start freezes (early stopping).
+        min_delta: improvement of the best loss that counts.
+        checkpoint_every: steps between checkpoints (when a checkpoint directory is given).
+        seed: PRNG seed of the ES perturbations.
+    """
+
+    steps: int = 100
+    lr: float = 0.1
+    lr_final: float = 0.01
+    clip: float = 1.0
+    grad: str = "es"
+    es_sigma: float = 0.15
+    es_sigma_final: float = 0.02
+    es_pairs: int = 4
+    patience: int = 25
+    min_delta: float = 1e-5
+    checkpoint_every: int = 10
+    seed: int = 0
+
+
+@dataclasses.dataclass
+class FitResult:
+    """Outcome of :func:`fit`.
+
+    Attributes:
+        best_theta: (S, P) best physical values per start; ``best_loss`` (S,).
+        history: (n_steps, S) loss at each step per start (NaN after a start froze).
+        best_start: index of the start with the lowest loss.
+        steps_run: optimiser steps executed (this call and resumed ones together).
+        wall_s: wall time of this call, s; ``history_wall_s`` (n_steps,) cumulative.
+    """
+
+    best_theta: np.ndarray
+    best_loss: np.ndarray
+    history: np.ndarray
+    best_start: int
+    steps_run: int
+    wall_s: float
+    history_wall_s: np.ndarray
+
+    @property
+    def theta(self) -> np.ndarray:
+        """(P,) best physical values over all starts."""
+        return self.best_theta[self.best_start]
+
+
+def _make_step(loss_fn, specs, cfg: FitConfig, opt):
+    loss_u = lambda u: loss_fn(to_physical(specs, u))
+
+    if cfg.grad == "ad":
+
+        def value_grad(u, key, sigma):
+            del key, sigma
+            return jax.value_and_grad(loss_u)(u)
+    elif cfg.grad == "es":
+
+        def value_grad(u, key, sigma):
+            eps = jax.random.normal(key, (cfg.es_pairs, u.shape[0]))
+            pts = jnp.concatenate([u[None], u + sigma * eps, u - sigma * eps])
+            vals = jax.vmap(loss_u)(pts)
+            diff = vals[1 : 1 + cfg.es_pairs] - vals[1 + cfg.es_pairs :]
+            diff = jnp.where(jnp.isfinite(diff), diff, 0.0)
+            g = jnp.mean(diff[:, None] * eps, axis=0) / (2 * sigma)
+            return vals[0], jnp.where(jnp.isfinite(g), g, 0.0)
+    else:
+        raise ValueError(f"FitConfig.grad must be 'ad' or 'es', got {cfg.grad!r}")
+
+    def one(u, state, key, active, sigma):
+        val, g = value_grad(u, key, sigma)
+        g = jnp.where(jnp.isfinite(g), g, 0.0)
+        upd, new_state = opt.update(g, state, u)
+        u_new = jnp.where(active, optax.apply_updates(u, upd), u)
+        return u_new, new_state, val
+
+    return jax.jit(jax.vmap(one, in_axes=(0, 0, 0, 0, None)))
+
+
+def _save(path: Path, u, state, best_u, best_loss, since, history, walls, step, meta):
+    leaves = jax.tree_util.tree_leaves(state)
+    arrays = {f"opt_{i}": np.asarray(x) for i, x in enumerate(leaves)}
+    tmp = path / "checkpoint.tmp.npz"
+    np.savez(
+        tmp,
+        u=u,
+        best_u=best_u,
+        best_loss=best_loss,
+        since=since,
+        history=history,
+        walls=walls,
+        **arrays,
+    )
+    tmp.replace(path / "checkpoint.npz")
+    (path / "checkpoint.json").write_text(json.dumps(meta | {"step": step}, indent=1))
+
+
+def fit(
+    loss_fn: Callable[[jax.Array], jax.Array],
+    specs: tuple[ParamSpec, ...],
+    init_theta,
+    cfg: FitConfig = FitConfig(),
+    checkpoint_dir: str | Path | None = None,
+    progress: Callable[[int, np.ndarray], None] | None = None,
+) -> FitResult:
+    """Minimise ``loss_fn`` from several starts at once.
+
+    Args:
+        loss_fn: pure JAX function of (P,) physical values → scalar loss.
+        specs: the P free parameters (bounds for the reparametrisation).
+        init_theta: (S, P) physical starts (S = number of starts, vmapped).
+        cfg: optimiser settings.
+        checkpoint_dir: if given, checkpoints are written there and a matching checkpoint
+            (same specs, starts and settings) is resumed from.
+        progress: optional callback ``(step, losses (S,))`` after every step.
+
+    Returns:
+        FitResult (best values per start, loss history, wall time).
+    """
+    specs = tuple(specs)
+    u = to_unconstrained(specs, np.asarray(init_theta, np.float32))
+    n = u.shape[0]
+    schedule = optax.cosine_decay_schedule(cfg.lr, max(cfg.steps, 1), cfg.lr_final / cfg.lr)
+    opt = optax.chain(optax.clip_by_global_norm(cfg.clip), optax.adam(schedule))
+    state = jax.vmap(opt.init)(u)
+    best_u, best_loss = u, np.full(n, np.inf)
+    since, history, walls, step0 = np.zeros(n, int), [], [], 0
+    meta = {
+        "specs": [s.to_dict() for s in specs],
+        "init": np.asarray(init_theta).tolist(),
+        "cfg": dataclasses.asdict(cfg),
+    }
+    path = Path(checkpoint_dir) if checkpoint_dir is not None else None
+    if path is not None:
+        path.mkdir(parents=True, exist_ok=True)
+        if (path / "checkpoint.json").exists():
+            old = json.loads((path / "checkpoint.json").read_text())
+            if {k: old[k] for k in meta} == json.loads(json.dumps(meta)):
+                z = np.load(path / "checkpoint.npz")
+                u, best_u, best_loss, since = z["u"], z["best_u"], z["best_loss"], z["since"]
+                history, walls = list(z["history"]), list(z["walls"])
+                treedef = jax.tree_util.tree_structure(state)
+                n_leaves = treedef.num_leaves
+                state = jax.tree_util.tree_unflatten(
+                    treedef, [jnp.asarray(z[f"opt_{i}"]) for i in range(n_leaves)]
+                )
+                step0 = int(old["step"])
+    step_fn = _make_step(loss_fn, specs, cfg, opt)
+    key = jax.random.key(cfg.seed)
+    start = time.perf_counter()
+    offset = walls[-1] if walls else 0.0
+    step = step0
+    for step in range(step0, cfg.steps):
+        active = since < cfg.patience
+        if not active.any():
+            break
+        keys = jax.random.split(jax.random.fold_in(key, step), n)
+        frac = step / max(cfg.steps - 1, 1)
+        sigma = cfg.es_sigma * (cfg.es_sigma_final / cfg.es_sigma) ** frac
+        u_new, state, vals = step_fn(jnp.asarray(u), state, keys, jnp.asarray(active), sigma)
+        vals = np.where(np.isfinite(np.asarray(vals)), np.asarray(vals), np.inf)
+        better = active & (vals < best_loss - cfg.min_delta)
+        best_u = np.where(better[:, None], np.asarray(u), best_u)  # vals belong to u
+        best_loss = np.where(better, vals, best_loss)
+        since = np.where(better, 0, since + active)
+        u = np.asarray(u_new)
+        history.append(np.where(active, vals, np.nan))
+        walls.append(offset + time.perf_counter() - start)
+        if progress is not None:
+            progress(step, vals)
+        if path is not None and (step + 1) % cfg.checkpoint_every == 0:
+            _save(
+                path,
+                u,
+                state,
+                best_u,
+                best_loss,
+                since,
+                np.asarray(history),
+                np.asarray(walls),
+                step + 1,
+                meta,
+            )
+    else:
+        step = cfg.steps
+    steps_run = min(cfg.steps, step)
+    if path is not None:
+        _save(
+            path,
+            u,
+            state,
+            best_u,
+            best_loss,
+            since,
+            np.asarray(history),
+            np.asarray(walls),
+            steps_run,
+            meta,
+        )
+    best_theta = np.asarray(to_physical(specs, jnp.asarray(best_u)))
+    return FitResult(
+        best_theta=best_theta,
+        best_loss=np.asarray(best_loss),
+        history=np.asarray(history).reshape(-1, n),
+        best_start=int(np.argmin(best_loss)),
+        steps_run=int(steps_run),
+        wall_s=time.perf_counter() - start,
+        history_wall_s=np.asarray(walls),
+    )

@@ -1,0 +1,272 @@
+"""Fit problems (DESIGN §7): model statistics, losses and the three targets of ``walknet fit``.
+
+- ``synthetic``: statistics simulated with known parameters (parameter recovery);
+- ``fly``: the Spotlight clip (``fly.py``): duty, swing-onset phases, period and swing duration
+  in model time (``fly.TIME_SCALE``);
+- ``stick``: stick-insect literature (``data/literature_targets.csv``): Dürr 2005 efficacy
+  ranges per rule group, swing duration ≈ constant and stance duration ∝ 1/v over velocities.
+
+Model statistics come from a relaxed truncated window (``relax.simulate_window``) and
+``gait_soft.soft_summary``; fitted results are checked with the *hard* controller and
+``gait.py`` (:func:`hard_stats`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from walknet_jax import fly, gait, gait_soft, legs, presets, relax, rollout
+from walknet_jax.fit import ParamSpec, apply_specs
+from walknet_jax.struct import get_path
+from walknet_jax.types import Config, Params
+
+PHASES = tuple(f"phase_{n}" for n in legs.LEG_NAMES[1:])
+
+
+@dataclasses.dataclass(frozen=True)
+class Window:
+    """Relaxed rollout used by a loss: temperature, warm-up (no gradient) and window, s."""
+
+    tau_soft: float = 0.1
+    warmup: float = 3.0
+    window: float = 8.0
+
+    @property
+    def cfg(self) -> Config:
+        return Config(soft=True, tau_soft=self.tau_soft)
+
+
+def model_stats(params: Params, win: Window) -> dict:
+    """Soft statistics (``gait_soft.soft_summary`` + ``speed_mps``) of one relaxed window."""
+    rec = relax.simulate_window(params, win.cfg, win.warmup, win.window)
+    stats = gait_soft.soft_summary(rec.swinging, win.cfg.ctrl_dt)
+    stats["speed_mps"] = relax.speed(rec, win.cfg.ctrl_dt)
+    stats["diverged"] = rec.diverged
+    return stats
+
+
+def stat_loss(stats: dict, targets: dict, scales: dict) -> jax.Array:
+    """Σ_k ((stat_k − target_k) / scale_k)²; phases by their chord on the unit circle / 2π."""
+    total = 0.0
+    for k, scale in scales.items():
+        if k.startswith("phase_"):
+            d = jnp.abs(jnp.exp(2j * jnp.pi * stats[k]) - jnp.exp(2j * jnp.pi * targets[k]))
+            d = d / (2 * jnp.pi)
+        else:
+            d = stats[k] - targets[k]
+        total = total + (d / scale) ** 2
+    return total
+
+
+def duerr_groups(s: jax.Array, dt: float) -> dict:
+    """Dürr-2005 efficacy (0..1) per rule group, mean over the group's leg pairs.
+
+    rule 1 (inhibitory; sender lift-off, receiver onsets within 0–0.2 s, the sender's swing):
+    ipsilateral posterior→anterior pairs and contralateral pairs; rules 2 and 3 (excitatory;
+    sender touchdown, receiver onsets within 0–0.4 s): ipsilateral pairs both ways and
+    contralateral pairs.
+    """
+    ipsi_pa = np.argwhere(legs.IPSI_POST_TO_ANT > 0)
+    ipsi = np.argwhere((legs.IPSI_POST_TO_ANT + legs.IPSI_ANT_TO_POST) > 0)
+    contra = np.argwhere(legs.CONTRA > 0)
+
+    def mean(pairs, window, event, inhibitory):
+        vals = [
+            gait_soft.duerr_efficacy(s, dt, int(a), int(b), window, event, inhibitory)
+            for a, b in pairs
+        ]
+        return jnp.mean(jnp.stack(vals))
+
+    return {
+        "eff_rule1_ipsi": mean(ipsi_pa, (0.0, 0.2), "swing", True),
+        "eff_rule1_contra": mean(contra, (0.0, 0.2), "swing", True),
+        "eff_rule23_ipsi": mean(ipsi, (0.0, 0.4), "stance", False),
+        "eff_rule23_contra": mean(contra, (0.0, 0.4), "stance", False),
+    }
+
+
+#: Dürr (2005) abstract ranges (literature_targets.csv), fractions.
+DUERR_RANGES = {
+    "eff_rule1_ipsi": (0.84, 0.95),
+    "eff_rule1_contra": (0.29, 0.65),
+    "eff_rule23_ipsi": (0.35, 0.56),
+    "eff_rule23_contra": (0.08, 0.21),
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class Problem:
+    """A fit problem: free parameters, loss, targets and how to evaluate a solution.
+
+    Attributes:
+        name: target name.
+        base: Params the free parameters are applied to.
+        specs: free parameters.
+        loss: ``loss(theta (P,)) -> scalar`` (pure JAX).
+        stats: ``stats(theta) -> dict`` of soft statistics (JAX scalars).
+        targets: target statistics (floats, DESIGN §6.1 names where they exist).
+        velocities: velocities of the hard check, m/s (None: the base velocity).
+        truth: true theta (synthetic target only).
+    """
+
+    name: str
+    base: Params
+    specs: tuple[ParamSpec, ...]
+    loss: Callable
+    stats: Callable
+    targets: dict
+    velocities: tuple[float, ...] | None = None
+    truth: tuple[float, ...] | None = None
+
+    @property
+    def init(self) -> np.ndarray:
+        """(P,) the base's physical values of the free parameters (the 'before' of a fit)."""
+        out = []
+        for s in self.specs:
+            v = np.asarray(get_path(self.base, s.path))
+            out.append({"scale": 1.0, "shift": 0.0}.get(s.mode, v.flat[s.index or 0]))
+        return np.asarray(out, float)
+
+
+SYNTHETIC_SPECS = (
+    ParamSpec("velocity", "velocity", 0.5, 0.9, "m/s"),
+    ParamSpec("swing_gain", "swing.gain", 0.7, 1.4, "1 (× preset gains 18 /s)", "scale"),
+    ParamSpec("pep_shift", "swing.pep_x_fw", -0.04, 0.04, "m (added to the PEPs)", "shift"),
+)
+SYNTHETIC_TRUTH = (0.62, 1.15, 0.03)
+SYNTHETIC_SCALES = {"swing_s": 0.005, "stance_s": 0.01, "period_s": 0.01, "speed_mps": 0.005}
+
+
+def synthetic(win: Window = Window(), truth=SYNTHETIC_TRUTH) -> Problem:
+    """Recovery problem: targets simulated (same window) at ``truth`` from the tuned preset."""
+    base = presets.get_preset("tuned", 0.7)
+    stats = lambda th: model_stats(apply_specs(base, SYNTHETIC_SPECS, th), win)
+    target = {k: float(v) for k, v in stats(jnp.asarray(truth)).items() if jnp.ndim(v) == 0}
+    return Problem(
+        name="synthetic",
+        base=base,
+        specs=SYNTHETIC_SPECS,
+        loss=lambda th: stat_loss(stats(th), target, SYNTHETIC_SCALES),
+        stats=stats,
+        targets=target,
+        truth=tuple(truth),
+    )
+
+
+FLY_SPECS = (
+    ParamSpec("velocity", "velocity", 0.5, 0.95, "m/s (model; × length_scale/TIME_SCALE = fly)"),
+    ParamSpec("swing_gain", "swing.gain", 0.5, 1.5, "1 (× preset gains 18 /s)", "scale"),
+    ParamSpec("r3_ipsi_v0", "rules.r3_ipsi_sigmoid", 0.2, 0.8, "m/s", "set", 2),
+    ParamSpec("r3_contra_c0", "rules.r3_contra_linear", 0.2, 0.8, "1", "set", 0),
+    ParamSpec("rule1_gain", "rules.gain", 0.3, 2.0, "1", "set", 0),
+    ParamSpec("rule3_gain", "rules.gain", 0.3, 2.0, "1", "set", 2),
+)
+FLY_SCALES = {k: 0.02 for k in PHASES} | {"duty": 0.02, "period_s": 0.03, "swing_s": 0.02}
+
+
+def fly_problem(win: Window = Window()) -> Problem:
+    """The fly clip: phases, duty (dimensionless) and period/swing in model time."""
+    base = fly.fly_preset()
+    target = fly.model_targets()
+    stats = lambda th: model_stats(apply_specs(base, FLY_SPECS, th), win)
+    return Problem(
+        name="fly",
+        base=base,
+        specs=FLY_SPECS,
+        loss=lambda th: stat_loss(stats(th), target, FLY_SCALES),
+        stats=stats,
+        targets=target,
+    )
+
+
+STICK_SPECS = (
+    ParamSpec("rule1_gain", "rules.gain", 0.2, 2.0, "1", "set", 0),
+    ParamSpec("rule2_gain", "rules.gain", 0.2, 2.0, "1", "set", 1),
+    ParamSpec("rule3_gain", "rules.gain", 0.2, 2.0, "1", "set", 2),
+    ParamSpec("r3_contra_c0", "rules.r3_contra_linear", 0.2, 0.8, "1", "set", 0),
+)
+STICK_VELOCITIES = (0.2, 0.35, 0.5)
+
+
+def stick_stats(theta, base: Params, win: Window, velocities=STICK_VELOCITIES) -> dict:
+    """Statistics over the velocities: per-velocity swing/stance, stance-vs-v slope, efficacies."""
+    per = []
+    for v in velocities:
+        p = apply_specs(base.replace(velocity=jnp.float32(v)), STICK_SPECS, theta)
+        rec = relax.simulate_window(p, win.cfg, win.warmup, win.window)
+        st = gait_soft.soft_summary(rec.swinging, win.cfg.ctrl_dt)
+        st |= duerr_groups(rec.swinging, win.cfg.ctrl_dt)
+        per.append(st)
+    out = {k: jnp.mean(jnp.stack([p[k] for p in per])) for k in DUERR_RANGES}
+    swing = jnp.stack([p["swing_s"] for p in per])
+    stance = jnp.stack([p["stance_s"] for p in per])
+    logv = jnp.log(jnp.asarray(velocities))
+    lv = logv - logv.mean()
+    out["stance_slope"] = jnp.sum(lv * (jnp.log(stance) - jnp.log(stance).mean())) / jnp.sum(lv**2)
+    out["swing_cv"] = jnp.std(swing) / jnp.mean(swing)
+    out["swing_s"], out["stance_s"] = jnp.mean(swing), jnp.mean(stance)
+    return out
+
+
+def stick_loss(stats: dict) -> jax.Array:
+    """Hinge distance to the Dürr ranges (scale 0.05) + slope −1 (scale 0.1) + swing CV (0.05)."""
+    total = ((stats["stance_slope"] + 1.0) / 0.1) ** 2 + (stats["swing_cv"] / 0.05) ** 2
+    for k, (lo, hi) in DUERR_RANGES.items():
+        total = total + ((jax.nn.relu(lo - stats[k]) + jax.nn.relu(stats[k] - hi)) / 0.05) ** 2
+    return total
+
+
+def stick_problem(win: Window = Window(warmup=4.0, window=10.0)) -> Problem:
+    """Stick insect: Dürr 2005 ranges, swing ≈ constant, stance ∝ 1/v (slope −1 in log–log)."""
+    base = presets.get_preset("tuned")
+    stats = lambda th: stick_stats(th, base, win)
+    targets = {k: list(r) for k, r in DUERR_RANGES.items()} | {
+        "stance_slope": -1.0,
+        "swing_cv": 0.0,
+    }
+    return Problem(
+        name="stick",
+        base=base,
+        specs=STICK_SPECS,
+        loss=lambda th: stick_loss(stats(th)),
+        stats=stats,
+        targets=targets,
+        velocities=STICK_VELOCITIES,
+    )
+
+
+def get_problem(name: str, win: Window | None = None) -> Problem:
+    """``'synthetic'``, ``'fly'`` or ``'stick'``."""
+    makers = {"synthetic": synthetic, "fly": fly_problem, "stick": stick_problem}
+    if name not in makers:
+        raise ValueError(f"unknown fit target {name!r}; targets are {', '.join(makers)}")
+    return makers[name]() if win is None else makers[name](win)
+
+
+def hard_stats(problem: Problem, theta, duration: float = 20.0, transient: float = 5.0):
+    """Check with the hard controller: ``gait.summarize`` (+ Dürr groups) per velocity.
+
+    Returns:
+        (list of summary dicts, one per velocity; list of (T, 6) hard swing records).
+    """
+    cfg = Config(duration=duration)
+    vs = problem.velocities or (None,)
+    out, records = [], []
+    for v in vs:
+        base = problem.base if v is None else problem.base.replace(velocity=jnp.float32(v))
+        p = apply_specs(base, problem.specs, jnp.asarray(theta, jnp.float32))
+        rec = rollout.rollout(p, cfg, jax.random.key(0))
+        sw = np.asarray(rec.swinging)
+        s = gait.summarize(sw, cfg.ctrl_dt, body_x=np.asarray(rec.x), transient=transient)
+        t0 = round(transient / cfg.ctrl_dt)
+        eff = duerr_groups(jnp.asarray(sw[t0:]), cfg.ctrl_dt)
+        s |= {k: float(x) for k, x in eff.items()}
+        s["velocity"] = float(p.velocity)
+        out.append(s)
+        records.append(sw)
+    return out, records
