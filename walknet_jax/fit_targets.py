@@ -138,7 +138,7 @@ SYNTHETIC_SPECS = (
     ParamSpec("swing_gain", "swing.gain", 0.7, 1.4, "1 (× preset gains 18 /s)", "scale"),
     ParamSpec("pep_shift", "swing.pep_x_fw", -0.04, 0.04, "m (added to the PEPs)", "shift"),
 )
-SYNTHETIC_TRUTH = (0.62, 1.15, 0.03)
+SYNTHETIC_TRUTH = (0.62, 1.15, 0.02)
 SYNTHETIC_SCALES = {"swing_s": 0.005, "stance_s": 0.01, "period_s": 0.01, "speed_mps": 0.005}
 
 
