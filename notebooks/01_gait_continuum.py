@@ -67,7 +67,7 @@ print(
     f"{len(velocities)} velocities x {CFG.duration:.0f} s in one call: {elapsed:.1f} s "
     f"(compile included), {len(velocities) * CFG.n_steps / elapsed:,.0f} control steps/s"
 )
-columns = ["velocity", "period_s", "swing_s", "duty", "delay31_s", "tcs", "gait_class"]
+columns = ["velocity", "period_s", "swing_s", "duty", nw.DELAY, "tcs", "gait_class"]
 display(continuum[columns].round(3))
 
 # %% [markdown]
@@ -89,13 +89,14 @@ display(fig_map)
 # ## 3. Delay 3-1 vs period
 #
 # The delay 3-1 is the time from a hind leg's lift-off to the next lift-off of the front leg of
-# the same side. In insects it stays roughly constant while the period changes, so the ratio
+# the same side (here measured along the chain hind → middle → front, `delay31_chain_s`, which
+# does not flip between ~0 and ~one period when a tripod jitters). In insects it stays roughly constant while the period changes, so the ratio
 # delay/period — and with it the gait — is set by the period (seed Fig. 6): near the diagonal
 # (delay = period) lies the tripod, at 2/3 of it the tetrapod, at 1/3 the wave.
 
 # %%
 fig_delay = plots.delay31_vs_period(
-    continuum["period_s"], continuum["delay31_s"], color=continuum["velocity"]
+    continuum["period_s"], continuum[nw.DELAY], color=continuum["velocity"]
 )
 nw.save(fig_delay, "01_delay31_vs_period")
 display(fig_delay)

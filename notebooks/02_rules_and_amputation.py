@@ -87,14 +87,25 @@ display(panel, widgets.interactive_output(show_rules, controls))
 # %% [markdown]
 # ## 2. Switching rule 1 off
 #
-# The same callback without widgets. With rule 1 gone nothing stops a leg from lifting while
-# the leg behind it is still in the air: adjacent ipsilateral legs start to swing together,
-# fewer legs stay on the ground.
+# The same callback without widgets, at 0.7 m/s, where the tuned preset walks a tripod. Rule 1
+# is what stops a leg from lifting while the leg behind it is still in the air. Without it the
+# tripod loosens (its coordination strength TCS halves — 0.62 → 0.31 in the full-size run)
+# and at times fewer than three feet are on the ground (1.6 % of the time).
 
 # %%
-with_r1 = nw.rules_callback(0.3, preset=PRESET, cfg=CFG, transient=SIZE.transient)
-without_r1 = nw.rules_callback(0.3, preset=PRESET, cfg=CFG, transient=SIZE.transient, rule1=False)
+FAST, SLOW = 0.7, 0.15  # m/s
+
+
+def line(view):
+    s = view.summary
+    down3 = 1.0 - s["frac_3down"]
+    return f"TCS {s['tcs']:.2f}, gait {s['gait_class']}, time with < 3 legs down {down3:.1%}"
+
+
+with_r1 = nw.rules_callback(FAST, preset=PRESET, cfg=CFG, transient=SIZE.transient)
+without_r1 = nw.rules_callback(FAST, preset=PRESET, cfg=CFG, transient=SIZE.transient, rule1=False)
 print("gains passed on:", with_r1.params.rules.gain, "->", without_r1.params.rules.gain)
+print(f"rule 1 on:  {line(with_r1)}\nrule 1 off: {line(without_r1)}")
 for tag, view in (("rule1_on", with_r1), ("rule1_off", without_r1)):
     for kind, fig in view.figures.items():
         nw.save(fig, f"02_{tag}_{kind}")
@@ -104,33 +115,41 @@ display(with_r1.figures["footfall"], without_r1.figures["footfall"])
 # ## 3. Knock out one rule at a time
 #
 # Seven hexapods in one vmapped call: all rules on, then each rule off in turn (same velocity,
-# same start posture). Compare the gait class, TCS and the legs-down distribution.
+# same start posture) — once slow (wave gait) and once fast (tripod). In the full-size run:
+# slow, switching off rule 1, 2 or 3 turns the wave (≥ 5 legs down 100 % of the time) into a
+# tetrapod (90–94 %); fast, rules 1, 3 and 4 hold the tripod together (TCS 0.61 → 0.12, 0.34
+# and 0.0 without them), while rules 2 and 5 and the middle-leg influence change little on an
+# intact animal.
 
 # %%
-knockout, hists = nw.knockout_table(0.3, PRESET, CFG, SIZE.transient)
-fig_ko = plots.legs_down_histogram(
-    hists, labels=knockout["condition"], title="Legs on the ground, one rule off at a time"
-)
-nw.save(fig_ko, "02_knockout_legs_down")
-display(
-    knockout[["condition", "period_s", "duty", "tcs", "frac_4down", "gait_class", "fell"]].round(3)
-)
-display(fig_ko)
+columns = ["condition", "period_s", "duty", "tcs", "frac_3down", "frac_5down", "gait_class"]
+for tag, v in (("slow", SLOW), ("fast", FAST)):
+    knockout, hists = nw.knockout_table(v, PRESET, CFG, SIZE.transient)
+    title = f"Legs on the ground at {v} m/s, one rule off at a time"
+    fig_ko = plots.legs_down_histogram(hists, labels=knockout["condition"], title=title)
+    nw.save(fig_ko, f"02_knockout_legs_down_{tag}")
+    print(f"{v} m/s")
+    display(knockout[columns].round(3), fig_ko)
 
 # %% [markdown]
 # ## 4. Amputation
 #
 # Walknet copes with the loss of up to two legs (Kindermann 2002; seed Sect. 4.2) — except that
 # after losing a **middle leg** its hind and front neighbours lose their link (rules 1–3 only
-# connect *adjacent* legs). The middle-leg influence restores it. Here L2 is removed, with and
-# without that influence; watch the left side of the footfall diagram and the L1 / L3 phases.
+# connect *adjacent* legs). The middle-leg influence restores it. Here L2 is removed at
+# 0.5 m/s, with and without that influence (full-size run: with it a tripod-like gait, without
+# it an irregular one that is statically unstable twice as often).
 
 # %%
-amp_on = nw.rules_callback(0.3, ("L2",), PRESET, CFG, SIZE.transient)
-amp_off = nw.rules_callback(0.3, ("L2",), PRESET, CFG, SIZE.transient, middle_leg=False)
+MEDIUM = 0.5  # m/s
+amp_on = nw.rules_callback(MEDIUM, ("L2",), PRESET, CFG, SIZE.transient)
+amp_off = nw.rules_callback(MEDIUM, ("L2",), PRESET, CFG, SIZE.transient, middle_leg=False)
 for tag, view in (("L2_middle_on", amp_on), ("L2_middle_off", amp_off)):
     s = view.summary
-    print(f"{tag}: period {s['period_s']:.2f} s, gait {s['gait_class']}, fell {s['fell']}")
+    print(
+        f"{tag}: period {s['period_s']:.2f} s, gait {s['gait_class']}, "
+        f"statically unstable {s['frac_unstable']:.1%} of the time, fell {s['fell']}"
+    )
     for kind, fig in view.figures.items():
         nw.save(fig, f"02_{tag}_{kind}")
 display(amp_on.figures["footfall"], amp_off.figures["footfall"])

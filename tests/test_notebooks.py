@@ -37,10 +37,11 @@ FIGURES = {
     ],
     "02_rules_and_amputation": [
         *(f"02_rule1_{s}_{k}" for s in ("on", "off") for k in ("footfall", "phases", "legs_down")),
-        "02_knockout_legs_down",
+        "02_knockout_legs_down_slow",
+        "02_knockout_legs_down_fast",
         *(f"02_L2_middle_{s}_{k}" for s in ("on", "off") for k in ("footfall", "phases")),
     ],
-    "03_fitting": ["03_fit_loss", "03_fit_footfalls"],
+    "03_fitting": ["03_fit_loss", "03_fit_footfalls", "03_fly_footfalls"],
     "04_mjx_walk": [
         "04_walk_filmstrip",
         "04_walk_footfall",
@@ -84,9 +85,7 @@ def test_amputation_spec():
 
 
 def test_gait_view_footfall_has_six_rows_and_marks_the_run():
-    continuum = pd.DataFrame(
-        {"velocity": [0.2, 0.6], "period_s": [1.6, 0.8], "delay31_s": [1, 0.7]}
-    )
+    continuum = pd.DataFrame({"velocity": [0.2, 0.6], "period_s": [1.6, 0.8], nw.DELAY: [1, 0.7]})
     fig = nw.gait_view(0.5, cfg=CFG, transient=TRANSIENT, continuum=continuum)
     footfall, delay = fig.axes[0], fig.axes[1]
     assert [t.get_text() for t in footfall.get_yticklabels()] == list(legs.LEG_NAMES)
@@ -138,6 +137,15 @@ def test_trajectory_stick_figure_and_frame_view():
     assert fig.axes[0].name == "3d" and "red: swing" in fig.axes[0].get_title()
     strip = nw.filmstrip(traj, 3)
     assert len(strip.axes) == 3
+
+
+def test_footfall_stack_one_panel_per_run():
+    sw = np.zeros((300, 6))
+    sw[50:80, 0] = sw[120:150, 3] = 1.0
+    fig = nw.footfall_stack([(sw, 0.01, "before"), (sw, 0.02, "after")], t_span=2.0)
+    assert [ax.get_title() for ax in fig.axes] == ["before", "after"]
+    assert all(len(ax.get_yticklabels()) == 6 for ax in fig.axes)
+    assert fig.axes[0].get_xlim() == pytest.approx((1.0, 3.0))
 
 
 # ------------------------------------------------------------ notebooks, top to bottom

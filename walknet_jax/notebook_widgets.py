@@ -30,6 +30,9 @@ from walknet_jax.types import RULE_NAMES, Config, Params
 
 SMOKE_ENV = "WALKNET_SMOKE"
 OUT_ENV = "WALKNET_NOTEBOOK_OUT"
+#: Delay 3-1 plotted by the notebooks: the hind → middle → front chain (``gait.delays``), which
+#: does not flip between ~0 and ~one period in a jittered tripod as the direct delay can.
+DELAY = "delay31_chain_s"
 #: Human-readable names of the entries of ``Params.rules.gain`` (same order as ``RULE_NAMES``).
 RULE_LABELS = (
     "rule 1: swinging sender delays receiver",
@@ -54,9 +57,10 @@ class Sizes:
         duration: simulated time of one interactive run, s.
         transient: time discarded before gait statistics, s.
         n_velocities: velocities of the one-call continuum sweep (notebook 01).
-        fit_steps: optimiser steps of the fitting demo (notebook 03).
-        fit_duration: simulated time of one fitting rollout, s.
-        fit_postures: start postures averaged in the fitting loss.
+        fit_steps: optimiser steps of each fit (notebook 03).
+        fit_window: relaxed window the fitting loss sees, s (``fit_targets.Window.window``).
+        fit_warmup: warm-up before that window, s (no gradient through it).
+        fit_starts: random starts optimised together (vmapped).
         mjx_duration: simulated time of the MJX walk (notebook 04), s.
         n_frames: frames of the stick-figure animation.
     """
@@ -65,14 +69,15 @@ class Sizes:
     transient: float
     n_velocities: int
     fit_steps: int
-    fit_duration: float
-    fit_postures: int
+    fit_window: float
+    fit_warmup: float
+    fit_starts: int
     mjx_duration: float
     n_frames: int
 
 
-FULL = Sizes(30.0, 10.0, 512, 40, 12.0, 4, 8.0, 80)
-SMOKE = Sizes(4.0, 1.0, 8, 3, 3.0, 2, 1.5, 4)
+FULL = Sizes(30.0, 10.0, 512, 60, 8.0, 3.0, 4, 8.0, 80)
+SMOKE = Sizes(4.0, 1.0, 8, 2, 1.5, 0.5, 2, 1.5, 4)
 
 
 def sizes(smoke: bool | None = None) -> Sizes:
@@ -192,7 +197,7 @@ def gait_view(
     transient: float | None = None,
     continuum: pd.DataFrame | None = None,
 ) -> Figure:
-    """Velocity-slider callback: footfall diagram and delay 3-1 vs period of one run.
+    """Velocity-slider callback: footfall diagram and delay 3-1 (:data:`DELAY`) vs period.
 
     Args:
         velocity: commanded velocity, m/s.
@@ -215,12 +220,12 @@ def gait_view(
     plots.footfall_diagram(
         record.swinging, cfg.ctrl_dt, t_start=t0, t_end=t1, ax=ax_ff, title=_title(velocity, s)
     )
-    bg = continuum if continuum is not None else pd.DataFrame(columns=["period_s", "delay31_s"])
+    bg = continuum if continuum is not None else pd.DataFrame(columns=["period_s", DELAY])
     periods = np.r_[bg["period_s"].to_numpy(float), s["period_s"]]
     top = np.nanmax(np.r_[periods, 0.5]) * 1.15
     plots.delay31_vs_period(
         bg["period_s"],
-        bg["delay31_s"],
+        bg[DELAY],
         color=bg["velocity"] if "velocity" in bg and len(bg) else None,
         max_period=float(top) if np.isfinite(top) else None,
         ax=ax_d,
@@ -228,7 +233,7 @@ def gait_view(
     )
     ax_d.scatter(
         [s["period_s"]],
-        [s["delay31_s"]],
+        [s[DELAY]],
         s=220,
         marker="*",
         c="red",
@@ -378,6 +383,27 @@ def knockout_table(
         ]
     )
     return summary, hists
+
+
+# ----------------------------------------------------------------- notebook 03: fitting
+
+
+def footfall_stack(runs, t_span: float | None = None) -> Figure:
+    """Footfall diagrams stacked, one panel per run (before / after a fit, model vs data).
+
+    Args:
+        runs: list of ``(swinging (T, 6), dt s, title)``.
+        t_span: show only the last ``t_span`` s of each record (default: all).
+
+    Returns:
+        Figure with one footfall axes (6 leg rows) per run.
+    """
+    fig = Figure(figsize=(9.0, 2.6 * len(runs)), layout="constrained")
+    for ax, (sw, dt, title) in zip(fig.subplots(len(runs), 1, squeeze=False)[:, 0], runs):
+        end = len(sw) * dt
+        start = None if t_span is None else max(0.0, end - t_span)
+        plots.footfall_diagram(sw, dt, t_start=start, ax=ax, title=title)
+    return fig
 
 
 # ------------------------------------------------------------- notebook 04: walking hexapod
