@@ -73,10 +73,12 @@ display(continuum[columns].round(3))
 # %% [markdown]
 # ## 2. The continuum map
 #
-# Swing duration stays almost constant while the stance gets shorter: the period falls with
-# velocity and the duty factor (fraction of the step spent on the ground) drops from ~0.9
-# (wave) towards 0.5–0.6 (tripod). TCS, the tripod coordination strength (Wosnitza et al. 2013),
-# climbs to ~1 once the two tripods swing as blocks.
+# Swing duration stays nearly constant (0.2–0.27 s) while the stance gets shorter: the period
+# falls with velocity and the duty factor (fraction of the step spent on the ground) drops from
+# ~0.97 (wave) to ~0.63 (tripod). TCS, the tripod coordination strength (Wosnitza et al. 2013;
+# 1 = ideal tripod), climbs from 0 to about 0.7 once the two tripods swing as blocks. (Numbers:
+# the full-size run of the `tuned` preset; every velocity is one run from its own random start
+# posture, so single runs stick out where two gaits compete.)
 
 # %%
 fig_map = plots.continuum_map(
