@@ -13,7 +13,9 @@ import json
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
+from queue import Empty
 
 import numpy as np
 import pandas as pd
@@ -172,6 +174,37 @@ def kernel_env(tmp_path_factory):
     }
 
 
+def _sliced(get_msg, step: float = 0.5):
+    """``get_msg`` that waits in short polls: a message that arrives while nbclient handles
+    widget comm traffic is otherwise sometimes not woken up for, and the cell hangs until its
+    timeout (nbclient issue #312); a fresh poll finds it."""
+
+    async def get(timeout=None):
+        deadline = None if timeout is None else time.monotonic() + timeout
+        while True:
+            left = step if deadline is None else max(0.0, min(step, deadline - time.monotonic()))
+            try:
+                return await get_msg(timeout=left)
+            except Empty:
+                if deadline is not None and time.monotonic() >= deadline:
+                    raise
+
+    return get
+
+
+def _client_class():
+    import nbclient
+
+    class Client(nbclient.NotebookClient):
+        async def async_start_new_kernel_client(self):
+            kc = await super().async_start_new_kernel_client()
+            for channel in (kc.shell_channel, kc.iopub_channel):
+                channel.get_msg = _sliced(channel.get_msg)
+            return kc
+
+    return Client
+
+
 def _execute(path: Path) -> int | None:
     """Run a py:percent notebook; return the number of inline PNG outputs (None: ran as script)."""
     try:
@@ -181,7 +214,7 @@ def _execute(path: Path) -> int | None:
         nbclient = None
     if nbclient is not None:
         notebook = jupytext.read(path)
-        client = nbclient.NotebookClient(
+        client = _client_class()(
             notebook,
             timeout=240,
             kernel_name="walknet-test",

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import warnings
 from pathlib import Path
 
 import jax
@@ -410,10 +411,14 @@ def footfall_stack(runs, t_span: float | None = None) -> Figure:
 
 
 def trajectory(params: Params, cfg: Config, seed: int = 0) -> dict[str, np.ndarray]:
-    """Closed-loop run that also records the posture: ``qpos`` (T, 25) = world position (3),
-    orientation quaternion w, x, y, z (4) and the 18 joint angles (α, β, γ per leg), plus
-    ``time``, ``swinging`` (T, 6), ``fell``, ``diverged``. Works for both bodies (the kinematic
-    body's pose is planar: height = body_height, yaw only)."""
+    """Closed-loop run that also records the posture, one sample per control step from t = 0.
+
+    Returns:
+        dict of numpy arrays: ``qpos`` (T, 25) = world position (3), orientation quaternion
+        w, x, y, z (4) and the 18 joint angles (α, β, γ per leg); ``time`` (T,) s; ``swinging``
+        (T, 6); ``fell``, ``diverged`` (T,). Works for both bodies (the kinematic body's pose is
+        planar: height = ``body_height``, yaw only).
+    """
     return jax.tree_util.tree_map(np.asarray, _trajectory(params, cfg, jax.random.key(seed)))
 
 
@@ -427,23 +432,21 @@ def _trajectory_impl(params: Params, cfg: Config, key):
     def step(carry, _):
         ctrl, state = carry
         sensors = body.sense(params, cfg, state)
-        ctrl, commands = controller.walknet_step(params, cfg, ctrl, sensors)
-        state = body.advance(params, cfg, state, commands)
         diag = body.diagnostics(params, cfg, state)
         if cfg.body == "mjx":
             root = state.data.qpos[:7]
         else:
             pos = jnp.stack([diag["x"], diag["y"], params.stance.body_height])
             root = jnp.concatenate([pos, _quat_yaw(diag["yaw"])])
-        joints = body.sense(params, cfg, state).joint_angles.reshape(-1)
         out = {
-            "time": sensors.time + cfg.ctrl_dt,
-            "qpos": jnp.concatenate([root, joints]),
+            "time": sensors.time,
+            "qpos": jnp.concatenate([root, sensors.joint_angles.reshape(-1)]),
             "swinging": ctrl.swinging,
             "fell": diag["fell"],
             "diverged": diag["diverged"],
         }
-        return (ctrl, state), out
+        ctrl, commands = controller.walknet_step(params, cfg, ctrl, sensors)
+        return (ctrl, body.advance(params, cfg, state, commands)), out
 
     return jax.lax.scan(step, initial_state(params, cfg, key), None, length=cfg.n_steps)[1]
 
@@ -567,7 +570,9 @@ def mujoco_frames(qpos: np.ndarray, width: int = 320, height: int = 240) -> list
     try:
         model = mujoco.MjModel.from_xml_path(str(mjx_body.MODEL_PATH))
         data = mujoco.MjData(model)
-        renderer = mujoco.Renderer(model, height, width)
+        with warnings.catch_warnings():  # GLFW warns before it fails without a display
+            warnings.simplefilter("ignore")
+            renderer = mujoco.Renderer(model, height, width)
     except Exception:  # noqa: BLE001 - any GL failure means: fall back to stick figures
         return None
     frames = []
