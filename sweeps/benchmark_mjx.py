@@ -39,7 +39,7 @@ import jax.numpy as jnp
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from walknet_jax import presets, rollout
+from walknet_jax import benchmark, presets
 from walknet_jax.bodies import mjx_body
 from walknet_jax.types import Commands, Config
 
@@ -75,17 +75,8 @@ def _program_mb(compiled) -> float | None:
 
 def _programs(cfg: Config, batch: int, preset: str):
     """(fn, args) per mode: jitted functions and their inputs for one batch size."""
-    params = rollout.batch_params(presets.get_preset(preset), batch)
-    params = params.replace(velocity=jnp.linspace(0.05, 0.6, batch, dtype=jnp.float32))
-    keys = jax.random.split(jax.random.key(0), batch)
-    states = jax.jit(jax.vmap(lambda p: mjx_body.init(p, cfg, None)))(params)
-    model = mjx_body.model_info(cfg).model
-    n_physics = cfg.n_steps * cfg.n_substeps
-
-    def bare(data):
-        step = jax.vmap(lambda d: mjx_body.mjx.step(model, d))
-        data = jax.lax.scan(lambda d, _: (step(d), None), data, None, length=n_physics)[0]
-        return data.qpos
+    programs = benchmark.mjx_programs(cfg, batch, preset)
+    params, states = programs["params"], programs["states"]
 
     def body_only(params, states):
         phase = jnp.arange(18, dtype=jnp.float32).reshape(6, 3)
@@ -110,11 +101,10 @@ def _programs(cfg: Config, batch: int, preset: str):
 
         return jax.vmap(one)(params, states)
 
-    closed = jax.jit(lambda p, k: jax.vmap(lambda p, k: rollout.simulate(p, cfg, k)[1])(p, k))
     return {
-        "bare": (jax.jit(bare), (states.data,)),
+        "bare": programs["bare"],
         "body": (jax.jit(body_only), (params, states)),
-        "closed": (closed, (params, keys)),
+        "closed": programs["closed"],
     }
 
 

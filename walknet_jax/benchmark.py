@@ -101,6 +101,35 @@ def _timed(fn, args, repeats: int) -> tuple[float, float]:
     return compile_s, best
 
 
+def mjx_programs(cfg: Config, batch: int, preset: str) -> dict:
+    """Jitted ``bare`` (``vmap(mjx.step)`` scanned, servos holding) and ``closed`` (controller +
+    MJX body) programs with their arguments, on the same model, batch and start states.
+
+    Returns:
+        dict ``{"bare": (fn, args), "closed": (fn, args), "params": …, "states": …}``.
+    """
+    from walknet_jax.bodies import mjx_body
+
+    params = batch_params(presets.get_preset(preset), batch)
+    params = params.replace(velocity=jnp.linspace(0.05, 0.6, batch, dtype=jnp.float32))
+    keys = jax.random.split(jax.random.key(0), batch)
+    states = jax.jit(jax.vmap(lambda p: mjx_body.init(p, cfg, None)))(params)
+    model = mjx_body.model_info(cfg).model
+    n_physics = cfg.n_steps * cfg.n_substeps
+
+    def bare(data):
+        step = jax.vmap(lambda d: mjx_body.mjx.step(model, d))
+        return jax.lax.scan(lambda d, _: (step(d), None), data, None, length=n_physics)[0].qpos
+
+    closed = jax.jit(lambda p, k: rollout_batch(p, cfg, k))
+    return {
+        "bare": (jax.jit(bare), (states.data,)),
+        "closed": (closed, (params, keys)),
+        "params": params,
+        "states": states,
+    }
+
+
 def mjx_throughput(
     batch: int,
     duration: float = 1.0,
@@ -118,26 +147,13 @@ def mjx_throughput(
         dict with ``device, batch, physics_steps_per_s, bare_physics_steps_per_s, ratio,
         env_steps_per_s, compile_s, bare_compile_s, peak_device_mb``.
     """
-    from walknet_jax.bodies import mjx_body
-
     if batch < 1:
         raise ValueError(f"batch must be ≥ 1, got {batch}")
     cfg = Config(body="mjx", duration=duration, n_substeps=n_substeps, record_stride=record_stride)
-    params = batch_params(presets.get_preset(preset), batch)
-    params = params.replace(velocity=jnp.linspace(0.05, 0.6, batch, dtype=jnp.float32))
-    keys = jax.random.split(jax.random.key(0), batch)
-    states = jax.jit(jax.vmap(lambda p: mjx_body.init(p, cfg, None)))(params)
-    model = mjx_body.model_info(cfg).model
+    programs = mjx_programs(cfg, batch, preset)
     n_physics = cfg.n_steps * cfg.n_substeps
-
-    def bare(data):
-        step = jax.vmap(lambda d: mjx_body.mjx.step(model, d))
-        return jax.lax.scan(lambda d, _: (step(d), None), data, None, length=n_physics)[0].qpos
-
-    bare_compile, bare_wall = _timed(jax.jit(bare), (states.data,), repeats)
-    closed_compile, closed_wall = _timed(
-        jax.jit(lambda p, k: rollout_batch(p, cfg, k)), (params, keys), repeats
-    )
+    bare_compile, bare_wall = _timed(*programs["bare"], repeats)
+    closed_compile, closed_wall = _timed(*programs["closed"], repeats)
     physics = batch * n_physics
     return {
         "body": "mjx",
