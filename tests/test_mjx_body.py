@@ -16,7 +16,7 @@ from mujoco import mjx
 
 from walknet_jax import kinematics, legs, presets
 from walknet_jax.bodies import mjx_body, mjx_stance
-from walknet_jax.types import Commands, Config
+from walknet_jax.types import Commands, Config, Sensors
 
 CFG = Config(body="mjx", duration=1.0)
 N_HOLD = 60  # control steps of standing (0.6 s)
@@ -122,14 +122,18 @@ def test_standing_loads_equal_weight(batch):
 
 
 def test_sensed_feet_are_fk_of_sensed_angles(batch):
+    """Sensed feet = FK of the sensed angles (in the levelled frame when ``LEVEL_FEET``)."""
     state = jax.tree_util.tree_map(lambda x: x[0], batch["final"])
     sensors = mjx_body.sense(batch["base"], CFG, state)
-    np.testing.assert_allclose(
-        sensors.foot_positions, kinematics.forward_kinematics(sensors.joint_angles), atol=1e-6
-    )
-    # … and the standing feet are on the floor: body height − foot depth ≈ foot radius.
+    fk = kinematics.forward_kinematics(sensors.joint_angles)
+    tilt = mjx_body.tilt(mjx_body._rotation(state.data.qpos))
+    want = fk @ tilt.T if mjx_body.LEVEL_FEET else fk
+    np.testing.assert_allclose(sensors.foot_positions, want, atol=1e-6)
+    np.testing.assert_allclose(sensors.foot_positions, fk, atol=3e-3)  # standing: nearly level
+    # … and the standing feet are on the floor: the FK foot point is the sole, so body height −
+    # foot depth ≈ 0 (within r·(1 − cos tibia tilt) ≤ 3 mm and the contact penetration).
     z_world = sensors.body_height + sensors.foot_positions[:, 2]
-    np.testing.assert_allclose(z_world, mjx_body.FOOT_RADIUS, atol=5e-3)
+    np.testing.assert_allclose(z_world, 0.0, atol=5e-3)
     assert np.all(np.asarray(sensors.contact) == 1.0)
 
 
@@ -192,6 +196,55 @@ def test_stance_jacobian_matches_autodiff():
     full = jax.jacfwd(kinematics.forward_kinematics)(q)
     per_leg = jnp.stack([full[k, :, k, :] for k in range(6)])
     np.testing.assert_allclose(mjx_stance.leg_jacobian(q), per_leg, atol=1e-5)
+
+
+def test_stance_net_realises_the_commanded_foot_velocity():
+    """J·q̇_prop = (propulsion, height control) exactly: γ's vertical side effect is compensated."""
+    base = presets.get_preset("tuned_mjx", velocity=0.75).replace(yaw_rate=jnp.float32(0.3))
+    rng = np.random.default_rng(2)
+    for phase in rng.uniform(0.0, 1.0, (3, 6)):
+        q = mjx_body.initial_joint_angles(base.replace(start_phase=jnp.asarray(phase, jnp.float32)))
+        q = q + jnp.asarray(rng.normal(0.0, 0.03, (6, 3)), jnp.float32)  # off the set height
+        p = kinematics.forward_kinematics(q)
+        sensors = Sensors(
+            joint_angles=q,
+            joint_velocities=jnp.zeros((6, 3)),
+            foot_positions=p,
+            contact=jnp.ones(6),
+            load=jnp.full(6, 20.0),  # equal loads: no spring term
+            body_velocity=jnp.zeros(3),
+            body_height=jnp.float32(0.2),
+            time=jnp.float32(0.0),
+        )
+        qdot = mjx_stance.propulsive_velocities(base, sensors)
+        foot_v = jnp.einsum("kij,kj->ki", mjx_stance.leg_jacobian(q), qdot)
+        v, w = 0.75, 0.3
+        want_xy = jnp.stack([-v + w * p[:, 1], -w * p[:, 0]], axis=-1)
+        want_z = base.stance.height_gain * (-p[:, 2] - base.stance.body_height)
+        np.testing.assert_allclose(foot_v[:, :2], want_xy, atol=1e-4)
+        np.testing.assert_allclose(foot_v[:, 2], want_z, atol=1e-4)
+
+
+def test_leg_spring_shares_load_without_tilting():
+    """Only the non-planar part of the load excess drives the springs (no tilt toward load)."""
+    feet = kinematics.forward_kinematics(
+        mjx_body.initial_joint_angles(presets.get_preset("tuned_mjx"))
+    )
+    x, y = feet[:, 0], feet[:, 1]
+    on = jnp.ones(6)
+    planar = 19.0 + 30.0 * x - 12.0 * y  # a least-norm-like static distribution
+    np.testing.assert_allclose(mjx_stance.leg_spring(planar, on, feet), 0.0, atol=1e-3)
+    bumped = planar.at[1].add(10.0)  # L2 carries 10 N more than its share
+    spring = mjx_stance.leg_spring(bumped, on, feet)
+    assert float(spring[1]) > 5.0  # … so it shortens, and the others take the load back
+    np.testing.assert_allclose(float(jnp.sum(spring)), 0.0, atol=1e-3)
+    # Three legs in contact: statically determined, no spring term; the others search.
+    tripod = jnp.array([1.0, 0.0, 1.0, 0.0, 1.0, 0.0])
+    spring3 = mjx_stance.leg_spring(bumped * tripod, tripod, feet)
+    np.testing.assert_allclose(spring3[tripod > 0.5], 0.0, atol=1e-6)
+    mean = float(jnp.sum(bumped * tripod) / 3.0)
+    floor = mjx_stance.SEARCH_DEPTH * mjx_stance.LEG_SPRING_STIFFNESS
+    np.testing.assert_allclose(spring3[tripod < 0.5], -max(mean, floor), rtol=1e-6)
 
 
 def test_warp_impl_gives_a_clear_error():

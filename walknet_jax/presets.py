@@ -12,10 +12,15 @@ import numpy as np
 from walknet_jax import legs, motivation
 from walknet_jax import types as T
 
-PRESETS = ("seed2013", "hector2021", "tuned")
+PRESETS = ("seed2013", "hector2021", "tuned", "tuned_mjx")
 DEFAULT_PRESET = "tuned"
 #: Velocity range (m/s) over which each preset is meant to be swept (README, CLI defaults).
-VELOCITY_RANGE = {"seed2013": (0.05, 0.6), "hector2021": (0.05, 0.6), "tuned": (0.05, 0.75)}
+VELOCITY_RANGE = {
+    "seed2013": (0.05, 0.6),
+    "hector2021": (0.05, 0.6),
+    "tuned": (0.05, 0.75),
+    "tuned_mjx": (0.05, 0.75),
+}
 
 
 def _segment_contra(front: float, middle: float, hind: float) -> np.ndarray:
@@ -190,9 +195,31 @@ def tuned(velocity: float = 0.3) -> T.Params:
     return T.as_array_tree(params)
 
 
+def tuned_mjx(velocity: float = 0.3) -> T.Params:
+    """``tuned`` for the MJX (physics) body. Every difference from ``tuned``:
+
+    * ``stance.leg_speed_coupling`` 0.67 → 0: the commanded body speed does not jump with the
+      number of stance legs. On the kinematic body that coupling is Walknet's body model; on a
+      physical body it commands a 0.5–0.875·v step every time a leg lifts or lands, and the
+      resulting accelerations (±5 m/s² at 0.75 m/s) pitch the body and unload the front legs.
+      The measured speed then equals the command (tuned's is up to 30 % below it at low speed).
+
+    Same velocity range as ``tuned`` (0.05–0.75 m/s): the tripod (TCS ≥ 0.6) needs ≈ 0.7 m/s
+    with these rules on either body.
+    """
+    params = tuned(velocity)
+    params = params.replace(stance=params.stance.replace(leg_speed_coupling=np.array(0.0)))
+    return T.as_array_tree(params)
+
+
 def get_preset(name: str, velocity: float | None = None) -> T.Params:
     """Params of a named preset. Raises ValueError listing the presets for an unknown name."""
-    makers = {"seed2013": seed2013, "hector2021": hector2021, "tuned": tuned}
+    makers = {
+        "seed2013": seed2013,
+        "hector2021": hector2021,
+        "tuned": tuned,
+        "tuned_mjx": tuned_mjx,
+    }
     if name not in makers:
         raise ValueError(f"unknown preset {name!r}; presets are {', '.join(PRESETS)}")
     params = makers[name]()

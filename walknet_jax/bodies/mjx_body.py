@@ -10,12 +10,24 @@ Actuation (documented choice). Each joint has a MuJoCo position servo
 linearly over the ``cfg.n_substeps`` physics steps of a control step, and sends
 ``ctrl = q* + (kv/kp)·q̇_cmd``, so that ``τ = kp·(q* − q) + kv·(q̇_cmd − q̇)``: a velocity servo
 with position hold (zero command = stand still). ``q*`` is clipped to the joint ranges and to
-``q ± MAX_LAG`` (anti-windup: a blocked leg does not wind its target up).
+``q ± MAX_LAG`` (anti-windup: a blocked leg does not wind its target up; a landing foot presses
+with at most ``kp·MAX_LAG``). The servos are stiff (kp 900/1200/1200 N·m/rad): a leg carrying
+60 N sags ~4 mm instead of ~12 mm, so load transfers at lift-off and touchdown hardly tilt the
+body.
 
 Sensing (proprioceptive, as Walknet): joint angles and velocities from ``qpos``/``qvel``; foot
 positions in the body frame by ``kinematics.forward_kinematics`` of the sensed angles (the model's
-foot sites equal it, see tests); analog load = the normal force (N) of each foot–floor contact,
-decoded from the constraint forces of the last physics step; contact = load > 1 N.
+foot sites equal it, see tests; the FK point is the sole of the foot, so the floor lies at FK
+z = −body height as on the kinematic body). ``LEVEL_FEET`` would turn them into the levelled
+frame (heading kept, pitch and roll removed): a pitching trunk moves body-frame foot x by
+~h·Δpitch, 3.5 mm per degree, but with the trunk held level this no longer matters. Analog load =
+the normal force (N) of each foot–floor contact, decoded from the constraint forces after every
+physics step and averaged over the control step (a 10 ms mean: single 2 ms steps of a bouncing
+foot read 0 or 2× the mean). Contact = load > 1 N in this or the previous control step
+(``CONTACT_HOLD``): a landing foot that bounces off for one step after touching would otherwise
+leave the leg's swing and stance units both at 0 — the motivation network is neutrally stable
+there — and the leg hangs in the air until it touches again (TCS at 0.75 m/s 0.65–0.75 without
+the hold, 0.73–0.76 with it).
 
 Amputation is data (DESIGN §5): ``params.leg_mask[k] = 0`` (i) makes the leg's servo hold a folded
 stump posture, ignoring the controller's command, and (ii) disables its foot contact by setting
@@ -47,16 +59,23 @@ from walknet_jax.types import Config, Params, Sensors
 Array = jax.Array
 
 MODEL_PATH = pathlib.Path(__file__).resolve().parents[1] / "models" / "hexapod.xml"
-#: Foot sphere radius, m (its centre is the FK foot point; must match the generator).
+#: Foot sphere radius, m (must match the generator). The FK foot point is the sole: the sphere's
+#: lowest point when the tibia is vertical (its centre lies one radius up the tibia).
 FOOT_RADIUS = 0.02
 #: Folded stump posture (α, β, γ) of an amputated leg, rad.
 STUMP_POSTURE = np.array([0.0, 1.4, -1.2])
 #: Largest distance between servo target and actual joint angle (anti-windup), rad.
-MAX_LAG = 0.08
+MAX_LAG = 0.02
 #: Saturation of the commanded joint velocity, rad/s.
 MAX_JOINT_SPEED = 10.0
+#: Report foot positions in the levelled body frame (heading kept, pitch and roll removed) instead
+#: of the body frame. Off: with the trunk held level (pitch s.d. < 1° at 0.75 m/s) it changes
+#: nothing measurable (TCS at 0.75 m/s 0.74/0.66/0.65/0.75 levelled vs 0.76/0.70/0.67/0.66).
+LEVEL_FEET = False
 #: A foot is in contact when its normal force exceeds this, N.
 CONTACT_THRESHOLD = 1.0
+#: Contact lasts at least two control steps (its release is delayed by one step, 10 ms).
+CONTACT_HOLD = True
 #: geom_margin of a disabled (amputated) foot, m: the contact never becomes active.
 DISABLED_MARGIN = -1000.0
 #: |qvel| above this (m/s or rad/s) counts as divergence.
@@ -73,11 +92,16 @@ class MjxBodyState(PyTreeNode):
     Attributes:
         data: ``mjx.Data`` of the physics state (qpos (25,), qvel (24,), contacts, forces …).
         q_target: (6, 3) servo targets, rad.
+        load: (6,) foot normal forces averaged over the last control step's physics steps, N.
+        contact: (6,) ground contact 0/1 (``load`` above ``CONTACT_THRESHOLD`` in this or, when
+            ``CONTACT_HOLD``, the previous control step).
         diverged: () bool, sticky: the state went non-finite and is frozen.
     """
 
     data: mjx.Data
     q_target: Array
+    load: Array
+    contact: Array
     diverged: Array
 
 
@@ -153,13 +177,13 @@ def config_model(params: Params, cfg: Config) -> mjx.Model:
 def initial_joint_angles(params: Params) -> Array:
     """(6, 3) start posture: foot x = aep + start_phase·(pep − aep), y = foot_y.
 
-    The foot-sphere centre (the FK foot point) lies ``body_height − FOOT_RADIUS`` below the body
-    origin, so the body stands at ``params.stance.body_height`` with the spheres on the floor.
+    The FK foot point (the sole) lies ``body_height`` below the body origin, so the body stands at
+    ``params.stance.body_height`` with the feet on the floor (as on the kinematic body).
     Amputated legs take the folded stump posture. Angles are clipped to the joint ranges.
     """
     sw = params.swing
     x = sw.aep_x_fw + params.start_phase * (sw.pep_x_fw - sw.aep_x_fw)
-    q = kinematics.default_stance_posture(x, sw.foot_y, params.stance.body_height - FOOT_RADIUS)
+    q = kinematics.default_stance_posture(x, sw.foot_y, params.stance.body_height)
     q = jnp.clip(q, legs.JOINT_LIMITS[..., 0], legs.JOINT_LIMITS[..., 1])
     return jnp.where(params.leg_mask[:, None] > 0.5, q, jnp.asarray(STUMP_POSTURE))
 
@@ -177,7 +201,13 @@ def init(params: Params, cfg: Config, key: Array | None = None) -> MjxBodyState:
     root = jnp.zeros(7, q.dtype).at[2].set(params.stance.body_height).at[3].set(1.0)
     data = mjx.make_data(info.model)
     data = data.replace(qpos=jnp.concatenate([root, q.reshape(-1)]), ctrl=q.reshape(-1))
-    return MjxBodyState(data=data, q_target=q, diverged=jnp.zeros((), bool))
+    return MjxBodyState(
+        data=data,
+        q_target=q,
+        load=jnp.zeros(6, q.dtype),
+        contact=jnp.zeros(6, q.dtype),
+        diverged=jnp.zeros((), bool),
+    )
 
 
 def _rotation(qpos: Array) -> Array:
@@ -192,6 +222,15 @@ def _rotation(qpos: Array) -> Array:
             [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
         ]
     )
+
+
+def tilt(rot: Array) -> Array:
+    """(3, 3) pitch-and-roll part of a body-to-world rotation: body frame → levelled body frame
+    (z vertical, x the horizontal heading), i.e. ``R_z(−yaw) · rot``."""
+    heading = jnp.arctan2(rot[1, 0], rot[0, 0])
+    c, s = jnp.cos(heading), jnp.sin(heading)
+    unyaw = jnp.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]], rot.dtype)
+    return unyaw @ rot
 
 
 def foot_normal_forces(cfg: Config, data: mjx.Data) -> Array:
@@ -213,12 +252,15 @@ def sense(params: Params, cfg: Config, state: MjxBodyState) -> Sensors:
     rot = _rotation(d.qpos)
     v_body = rot.T @ d.qvel[:3]  # freejoint linear velocity is in the world frame
     yaw_rate = (rot @ d.qvel[3:6])[2]  # angular velocity is in the body frame
-    load = foot_normal_forces(cfg, d)
+    load = state.load
+    feet = kinematics.forward_kinematics(q)
+    if LEVEL_FEET:
+        feet = feet @ tilt(rot).T
     return Sensors(
         joint_angles=q,
         joint_velocities=d.qvel[6:].reshape(6, 3),
-        foot_positions=kinematics.forward_kinematics(q),
-        contact=(load > CONTACT_THRESHOLD).astype(q.dtype),
+        foot_positions=feet,
+        contact=state.contact,
         load=load,
         body_velocity=jnp.stack([v_body[0], v_body[1], yaw_rate]),
         body_height=d.qpos[2],
@@ -254,9 +296,14 @@ def advance(params: Params, cfg: Config, state: MjxBodyState, commands) -> MjxBo
     def substep(data, s):
         target = jnp.clip(q0 + (s + 1.0) * sim_dt * qd, lo, hi)
         ctrl = jnp.where(present, target + feedforward, stump)
-        return mjx.step(model, data.replace(ctrl=ctrl.reshape(-1))), None
+        data = mjx.step(model, data.replace(ctrl=ctrl.reshape(-1)))
+        return data, foot_normal_forces(cfg, data)
 
-    data, _ = jax.lax.scan(substep, state.data, jnp.arange(cfg.n_substeps, dtype=q0.dtype))
+    data, loads = jax.lax.scan(substep, state.data, jnp.arange(cfg.n_substeps, dtype=q0.dtype))
+    load = jnp.mean(loads, axis=0)
+    touching = load > CONTACT_THRESHOLD
+    if CONTACT_HOLD:
+        touching = touching | (state.load > CONTACT_THRESHOLD)
     q = data.qpos[7:].reshape(6, 3)
     target = jnp.clip(q0 + cfg.ctrl_dt * qd, lo, hi)
     target = jnp.where(present, jnp.clip(target, q - MAX_LAG, q + MAX_LAG), stump)
@@ -266,6 +313,8 @@ def advance(params: Params, cfg: Config, state: MjxBodyState, commands) -> MjxBo
     return MjxBodyState(
         data=jax.tree_util.tree_map(keep, state.data, data),
         q_target=keep(state.q_target, target),
+        load=keep(state.load, load),
+        contact=keep(state.contact, touching.astype(q0.dtype)),
         diverged=frozen,
     )
 
@@ -298,7 +347,7 @@ def diagnostics(params: Params, cfg: Config, state: MjxBodyState) -> dict[str, A
     rot = _rotation(d.qpos)
     feet_world = d.qpos[:3] + kinematics.forward_kinematics(d.qpos[7:].reshape(6, 3)) @ rot.T
     info = model_info(cfg)
-    loaded = foot_normal_forces(cfg, d) > CONTACT_THRESHOLD
+    loaded = state.load > CONTACT_THRESHOLD
     com = d.subtree_com[info.torso][:2]
     margin = _support_margin(feet_world[:, :2], loaded, com)
     fell = (d.qpos[2] < FALL_HEIGHT_FRACTION * params.stance.body_height) | (rot[2, 2] < FALL_UP_Z)

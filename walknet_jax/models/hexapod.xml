@@ -19,7 +19,7 @@
     <light pos="0 0 3" dir="0 0 -1" directional="true"/>
     <geom name="floor" type="plane" size="0 0 0.05" contype="0" conaffinity="1" condim="3"
           friction="1.0 0.005 0.0001" rgba="0.8 0.8 0.8 1"/>
-    <body name="torso" pos="0 0 0.22">
+    <body name="torso" pos="0 0 0.2">
       <freejoint name="root"/>
       <inertial pos="0 0 0.05" mass="6.4" diaginertia="0.0157866667 0.266666667 0.271786667"/>
       <geom name="torso" type="capsule" fromto="-0.27 0 0.05 0.408 0 0.05"
@@ -34,7 +34,7 @@
           <body name="L1_tibia" pos="0.26 0 0" quat="0.707106781 0 0.707106781 0">
             <joint name="L1_gamma" axis="0 -1 0" range="-1.2 1.2"/>
             <geom name="L1_tibia" class="segment" fromto="0 0 0 0.3 0 0" size="0.012" mass="0.45"/>
-            <geom name="L1_foot" class="foot" pos="0.3 0 0"/>
+            <geom name="L1_foot" class="foot" pos="0.28 0 0"/>
             <site name="L1_foot" pos="0.3 0 0" size="0.005"/>
           </body>
         </body>
@@ -48,7 +48,7 @@
           <body name="L2_tibia" pos="0.26 0 0" quat="0.707106781 0 0.707106781 0">
             <joint name="L2_gamma" axis="0 -1 0" range="-1.2 1.2"/>
             <geom name="L2_tibia" class="segment" fromto="0 0 0 0.3 0 0" size="0.012" mass="0.45"/>
-            <geom name="L2_foot" class="foot" pos="0.3 0 0"/>
+            <geom name="L2_foot" class="foot" pos="0.28 0 0"/>
             <site name="L2_foot" pos="0.3 0 0" size="0.005"/>
           </body>
         </body>
@@ -62,7 +62,7 @@
           <body name="L3_tibia" pos="0.26 0 0" quat="0.707106781 0 0.707106781 0">
             <joint name="L3_gamma" axis="0 -1 0" range="-1.2 1.2"/>
             <geom name="L3_tibia" class="segment" fromto="0 0 0 0.3 0 0" size="0.012" mass="0.45"/>
-            <geom name="L3_foot" class="foot" pos="0.3 0 0"/>
+            <geom name="L3_foot" class="foot" pos="0.28 0 0"/>
             <site name="L3_foot" pos="0.3 0 0" size="0.005"/>
           </body>
         </body>
@@ -76,7 +76,7 @@
           <body name="R1_tibia" pos="0.26 0 0" quat="0.707106781 0 0.707106781 0">
             <joint name="R1_gamma" axis="0 -1 0" range="-1.2 1.2"/>
             <geom name="R1_tibia" class="segment" fromto="0 0 0 0.3 0 0" size="0.012" mass="0.45"/>
-            <geom name="R1_foot" class="foot" pos="0.3 0 0"/>
+            <geom name="R1_foot" class="foot" pos="0.28 0 0"/>
             <site name="R1_foot" pos="0.3 0 0" size="0.005"/>
           </body>
         </body>
@@ -90,7 +90,7 @@
           <body name="R2_tibia" pos="0.26 0 0" quat="0.707106781 0 0.707106781 0">
             <joint name="R2_gamma" axis="0 -1 0" range="-1.2 1.2"/>
             <geom name="R2_tibia" class="segment" fromto="0 0 0 0.3 0 0" size="0.012" mass="0.45"/>
-            <geom name="R2_foot" class="foot" pos="0.3 0 0"/>
+            <geom name="R2_foot" class="foot" pos="0.28 0 0"/>
             <site name="R2_foot" pos="0.3 0 0" size="0.005"/>
           </body>
         </body>
@@ -104,7 +104,7 @@
           <body name="R3_tibia" pos="0.26 0 0" quat="0.707106781 0 0.707106781 0">
             <joint name="R3_gamma" axis="0 -1 0" range="-1.2 1.2"/>
             <geom name="R3_tibia" class="segment" fromto="0 0 0 0.3 0 0" size="0.012" mass="0.45"/>
-            <geom name="R3_foot" class="foot" pos="0.3 0 0"/>
+            <geom name="R3_foot" class="foot" pos="0.28 0 0"/>
             <site name="R3_foot" pos="0.3 0 0" size="0.005"/>
           </body>
         </body>
@@ -112,23 +112,23 @@
     </body>
   </worldbody>
   <actuator>
-    <position name="L1_alpha" joint="L1_alpha" kp="300" kv="8" forcerange="-60 60"/>
-    <position name="L1_beta" joint="L1_beta" kp="400" kv="10" forcerange="-60 60"/>
-    <position name="L1_gamma" joint="L1_gamma" kp="400" kv="10" forcerange="-60 60"/>
-    <position name="L2_alpha" joint="L2_alpha" kp="300" kv="8" forcerange="-60 60"/>
-    <position name="L2_beta" joint="L2_beta" kp="400" kv="10" forcerange="-60 60"/>
-    <position name="L2_gamma" joint="L2_gamma" kp="400" kv="10" forcerange="-60 60"/>
-    <position name="L3_alpha" joint="L3_alpha" kp="300" kv="8" forcerange="-60 60"/>
-    <position name="L3_beta" joint="L3_beta" kp="400" kv="10" forcerange="-60 60"/>
-    <position name="L3_gamma" joint="L3_gamma" kp="400" kv="10" forcerange="-60 60"/>
-    <position name="R1_alpha" joint="R1_alpha" kp="300" kv="8" forcerange="-60 60"/>
-    <position name="R1_beta" joint="R1_beta" kp="400" kv="10" forcerange="-60 60"/>
-    <position name="R1_gamma" joint="R1_gamma" kp="400" kv="10" forcerange="-60 60"/>
-    <position name="R2_alpha" joint="R2_alpha" kp="300" kv="8" forcerange="-60 60"/>
-    <position name="R2_beta" joint="R2_beta" kp="400" kv="10" forcerange="-60 60"/>
-    <position name="R2_gamma" joint="R2_gamma" kp="400" kv="10" forcerange="-60 60"/>
-    <position name="R3_alpha" joint="R3_alpha" kp="300" kv="8" forcerange="-60 60"/>
-    <position name="R3_beta" joint="R3_beta" kp="400" kv="10" forcerange="-60 60"/>
-    <position name="R3_gamma" joint="R3_gamma" kp="400" kv="10" forcerange="-60 60"/>
+    <position name="L1_alpha" joint="L1_alpha" kp="900" kv="14" forcerange="-60 60"/>
+    <position name="L1_beta" joint="L1_beta" kp="1200" kv="17" forcerange="-60 60"/>
+    <position name="L1_gamma" joint="L1_gamma" kp="1200" kv="17" forcerange="-60 60"/>
+    <position name="L2_alpha" joint="L2_alpha" kp="900" kv="14" forcerange="-60 60"/>
+    <position name="L2_beta" joint="L2_beta" kp="1200" kv="17" forcerange="-60 60"/>
+    <position name="L2_gamma" joint="L2_gamma" kp="1200" kv="17" forcerange="-60 60"/>
+    <position name="L3_alpha" joint="L3_alpha" kp="900" kv="14" forcerange="-60 60"/>
+    <position name="L3_beta" joint="L3_beta" kp="1200" kv="17" forcerange="-60 60"/>
+    <position name="L3_gamma" joint="L3_gamma" kp="1200" kv="17" forcerange="-60 60"/>
+    <position name="R1_alpha" joint="R1_alpha" kp="900" kv="14" forcerange="-60 60"/>
+    <position name="R1_beta" joint="R1_beta" kp="1200" kv="17" forcerange="-60 60"/>
+    <position name="R1_gamma" joint="R1_gamma" kp="1200" kv="17" forcerange="-60 60"/>
+    <position name="R2_alpha" joint="R2_alpha" kp="900" kv="14" forcerange="-60 60"/>
+    <position name="R2_beta" joint="R2_beta" kp="1200" kv="17" forcerange="-60 60"/>
+    <position name="R2_gamma" joint="R2_gamma" kp="1200" kv="17" forcerange="-60 60"/>
+    <position name="R3_alpha" joint="R3_alpha" kp="900" kv="14" forcerange="-60 60"/>
+    <position name="R3_beta" joint="R3_beta" kp="1200" kv="17" forcerange="-60 60"/>
+    <position name="R3_gamma" joint="R3_gamma" kp="1200" kv="17" forcerange="-60 60"/>
   </actuator>
 </mujoco>
