@@ -122,15 +122,7 @@ def measure(
     programs = _programs(cfg, batch, preset)
     rows = []
     for mode in modes:
-        fn, args = programs[mode]
-        start = time.perf_counter()
-        compiled = fn.lower(*args).compile()
-        compile_s = time.perf_counter() - start
-        best = float("inf")
-        for _ in range(repeats):
-            start = time.perf_counter()
-            jax.block_until_ready(compiled(*args))
-            best = min(best, time.perf_counter() - start)
+        compiled, compile_s, best = benchmark.timed(*programs[mode], repeats)
         physics = batch * cfg.n_steps * cfg.n_substeps
         rows.append(
             {

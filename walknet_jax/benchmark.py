@@ -88,8 +88,12 @@ def format_result(r: dict) -> str:
     return line + f", host peak {r['peak_host_mb']:.0f} MB"
 
 
-def _timed(fn, args, repeats: int) -> tuple[float, float]:
-    """(compile s, best wall s) of a jitted function on fixed arguments."""
+def timed(fn, args, repeats: int):
+    """Compile ``fn`` for ``args`` and time it.
+
+    Returns:
+        (compiled program, compile s, best wall s over ``repeats`` calls).
+    """
     start = time.perf_counter()
     compiled = fn.lower(*args).compile()
     compile_s = time.perf_counter() - start
@@ -98,7 +102,7 @@ def _timed(fn, args, repeats: int) -> tuple[float, float]:
         start = time.perf_counter()
         jax.block_until_ready(compiled(*args))
         best = min(best, time.perf_counter() - start)
-    return compile_s, best
+    return compiled, compile_s, best
 
 
 def mjx_programs(cfg: Config, batch: int, preset: str) -> dict:
@@ -152,8 +156,8 @@ def mjx_throughput(
     cfg = Config(body="mjx", duration=duration, n_substeps=n_substeps, record_stride=record_stride)
     programs = mjx_programs(cfg, batch, preset)
     n_physics = cfg.n_steps * cfg.n_substeps
-    bare_compile, bare_wall = _timed(*programs["bare"], repeats)
-    closed_compile, closed_wall = _timed(*programs["closed"], repeats)
+    _, bare_compile, bare_wall = timed(*programs["bare"], repeats)
+    _, closed_compile, closed_wall = timed(*programs["closed"], repeats)
     physics = batch * n_physics
     return {
         "body": "mjx",
