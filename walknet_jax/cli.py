@@ -1,5 +1,5 @@
 """The ``walknet`` console script (DESIGN §6.1): ``run``, ``sweep velocity``, ``sweep amputation``,
-``sweep spec``, ``bench``, ``fit``. Every command takes ``--preset`` and ``--out``; long work shows a progress bar."""
+``sweep spec``, ``bench``, ``fit``, ``scenario``. Every command takes ``--preset`` and ``--out``; long work shows a progress bar."""
 
 from __future__ import annotations
 
@@ -259,6 +259,26 @@ def cmd_bench(args) -> int:
     return 0
 
 
+def cmd_scenario(args) -> int:
+    from walknet_jax import scenarios
+
+    if args.list or not args.name:
+        for sc in scenarios.all_scenarios():
+            print(f"{sc.name:22s} [{sc.body}] {sc.summary}")
+        return 0 if args.list else 2
+    try:
+        scenarios.get(args.name)
+    except KeyError as err:
+        raise SystemExit(f"error: {err.args[0]}")
+    out = Path(args.out or f"results/scenarios/{args.name}")
+    result = scenarios.run(args.name, out, quick=args.quick)
+    print(f"{result.name}: {'PASS' if result.passed else 'FAIL'} — {result.claim}")
+    for key, value in result.metrics.items():
+        print(f"  {key}: {value}")
+    print(f"wrote {out / 'result.json'}" + "".join(f", {f}" for f in result.figures))
+    return 0 if result.passed else 1
+
+
 def cmd_fit(args) -> int:
     from walknet_jax import fit_report
 
@@ -381,6 +401,18 @@ def build_parser() -> argparse.ArgumentParser:
     fit.add_argument("--seed", type=int, default=0, help="seed of starts and ES perturbations")
     fit.add_argument("--no-progress", action="store_true", help="hide the progress line")
     fit.set_defaults(func=cmd_fit)
+
+    sc = sub.add_parser(
+        "scenario",
+        help="the seed's Section-4 behaviours: backward, standing, curve, disturbances, …",
+        description="Run one behaviour of the seed's Section 4 and judge its claim; writes "
+        "DIR/result.json and the scenario's figure(s). Exit status 1 when the claim is not met.",
+    )
+    sc.add_argument("name", nargs="?", help="scenario name (see --list)")
+    sc.add_argument("--list", action="store_true", help="list the scenarios and exit")
+    sc.add_argument("--out", default=None, help="output directory (default results/scenarios/NAME)")
+    sc.add_argument("--quick", action="store_true", help="the small version the tests run")
+    sc.set_defaults(func=cmd_scenario)
     return parser
 
 

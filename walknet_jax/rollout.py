@@ -8,6 +8,7 @@ keys. What is recorded every ``cfg.record_stride`` control steps is a ``Record``
 from __future__ import annotations
 
 import functools
+from collections.abc import Callable
 
 import jax
 import jax.numpy as jnp
@@ -50,10 +51,19 @@ class Record(PyTreeNode):
     diverged: jax.Array
 
 
-def _closed_loop_step(params: Params, cfg: Config, body, carry):
+#: A perturbation: ``perturb(params, cfg, sensors, ctrl_state, body_state, commands) ->
+#: (body_state, commands)``, applied every control step after the controller and before the
+#: body advances (scenarios use it to push feet, hold a swing, or change the terrain the body
+#: sees; ``sensors.time`` tells when). A static Python callable: it is traced into the scan.
+Perturbation = Callable[..., tuple]
+
+
+def _closed_loop_step(params: Params, cfg: Config, body, carry, perturb=None):
     ctrl_state, body_state = carry
     sensors = body.sense(params, cfg, body_state)
     ctrl_state, commands = controller.walknet_step(params, cfg, ctrl_state, sensors)
+    if perturb is not None:
+        body_state, commands = perturb(params, cfg, sensors, ctrl_state, body_state, commands)
     body_state = body.advance(params, cfg, body_state, commands)
     return ctrl_state, body_state
 
@@ -86,7 +96,11 @@ def initial_state(params: Params, cfg: Config, key: jax.Array):
 
 
 def simulate(
-    params: Params, cfg: Config, key: jax.Array, carry: tuple | None = None
+    params: Params,
+    cfg: Config,
+    key: jax.Array,
+    carry: tuple | None = None,
+    perturb: Perturbation | None = None,
 ) -> tuple[tuple[ControllerState, object], Record]:
     """Run ``cfg.n_steps`` control steps from ``carry`` (default: the initial state).
 
@@ -95,6 +109,7 @@ def simulate(
         cfg: static configuration (``n_steps``, ``record_stride``, body).
         key: PRNG key (used by bodies that randomise their start).
         carry: optional (controller state, body state) to continue from.
+        perturb: optional ``Perturbation`` applied at every control step (scenarios).
 
     Returns:
         (final carry, Record with ``n_steps // record_stride`` samples).
@@ -105,7 +120,7 @@ def simulate(
     n_records = cfg.n_steps // cfg.record_stride
 
     def inner(c, _):
-        return _closed_loop_step(params, cfg, body, c), None
+        return _closed_loop_step(params, cfg, body, c, perturb), None
 
     def outer(c, _):
         c, _ = jax.lax.scan(inner, c, None, length=cfg.record_stride)
