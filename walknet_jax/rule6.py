@@ -1,0 +1,182 @@
+"""Rule 6, the treading-on-tarsus (TOT) reflex (Graham 1979; seed Sect. 4.2, DESIGN §4.3).
+
+Seed Sect. 4.2: "If, at the end of the swing movement of, for example, the middle leg, the
+tarsus of the ipsilateral front leg has received a tactile stimulus, the ipsilateral middle leg
+performs a short back step." In backward walking the reflex is active too and produces an
+"unreasonable" forward step, because "whether walking forward or backward, a brief swing is
+elicited opposite to the direction of the actually executed swing movement". The stimulus is
+"gated by the actual state of the higher level of the step generator which determines swing and
+stance" (here: it only counts at the receiver's swing → stance transition, and not at the end of
+a TOT step itself); "the lower level of the step generator then decides, depending on the
+walking direction, forward or backward, which motoneuron pools have to be addressed" (here: the
+receiver's ``target_fw`` / ``target_bw`` units, a WTA pair by mutual inhibition, set the sign
+of the step — the dotted lines of the seed's Fig. 4). "It is not possible to elicit TOT
+reflexes in the backward walking middle leg by stimulation of the hind leg tarsus": the edges
+are anatomical, anterior sender → posterior receiver, in either walking direction.
+
+The reflex as implemented, per receiver leg k and ipsilateral anterior sender s:
+
+* stimulus ``S[s, k]``: k's foot within ``radius`` (horizontal distance, body frame) of s's foot
+  while s's foot is on the ground (k treads on s's tarsus), or an external tactile stimulus on
+  s's tarsus during ``stimulus_window`` (the experimenter's brush of Schmitz and Hassfeld 1989);
+* one coordination-channel unit per edge (seed Sect. 3.3), driven by the walk direction units
+  (forward or backward) and both leg units, low-pass with ``motivation.channel_tau``;
+* trigger at k's swing → stance transition when ``gain · Σ_s channel[s, k] · S[s, k] ≥ 0.5``;
+* the TOT step: for ``pulse_duration`` the reflex drives k's swing unit (+``drive``) and
+  inhibits its stance unit (−``drive``); the swing goes to ``x_touchdown − d · step_length``
+  with ``d = o_target_fw − o_target_bw`` (+1 forward: a back step; −1 backward: a forward step),
+  and Swing-net 1's lift crosstalk follows the step's direction. It ends at the next touchdown
+  (after the minimum swing time, as every swing).
+
+The rule has its own Params (``types.Rule6Params``) and state (``types.Rule6State``); it does
+not change ``types.N_RULES``. ``gain = 0`` (the presets' default) switches it off exactly.
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+import numpy as np
+
+from walknet_jax import gates, legs, motivation
+from walknet_jax import types as T
+from walknet_jax.types import Config, Rule6Params, Rule6State
+
+#: Trigger threshold on the gated stimulus (a motivation-unit output, 0..1).
+TRIGGER_LEVEL = 0.5
+
+
+def default_params(gain: float = 0.0) -> dict:
+    """Rule-6 constants (keyword dict of ``Rule6Params``); the seed gives no numbers.
+
+    Hector scale (×20): a 0.04 m radius is 2 mm around the insect's tarsus; the 0.08 m step is
+    about a quarter of the 0.3 m stance (a "short back step"), long enough to leave the radius
+    even though the sender's foot moves back by ``v · T_swing`` (0.03 m at 0.3 m/s) meanwhile.
+
+    Args:
+        gain: 0 = rule off (presets), 1 = on (scenario ``rule6``).
+    """
+    return dict(  # noqa: C408 - keyword form mirrors the Rule6Params fields
+        gain=np.array(gain),
+        edges=legs.IPSI_ANT_TO_POST.copy(),
+        radius=np.array(0.04),
+        step_length=np.array(0.08),
+        drive=np.array(5.0),
+        pulse_duration=np.array(0.05),
+        stimulus=np.zeros(6),
+        stimulus_window=np.array([0.0, 0.0]),
+    )
+
+
+def init_state(r6: Rule6Params, leg_mask: jnp.ndarray) -> Rule6State:
+    """Rule-6 state of a walking hexapod: channels open on present edges, no TOT step running."""
+    both = leg_mask[:, None] * leg_mask[None, :]
+    return Rule6State(
+        channel=(r6.edges * both).astype(jnp.float32),
+        active=jnp.zeros(6),
+        target=jnp.zeros(6),
+        timer=jnp.full(6, 1.0),
+    )
+
+
+def tarsus_stimulus(
+    foot_positions: jnp.ndarray, contact: jnp.ndarray, time: jnp.ndarray, r6: Rule6Params, cfg
+) -> jnp.ndarray:
+    """Tactile stimulus on sender s's tarsus as felt by receiver k, (6, 6) ``[s, k]``, 0..1.
+
+    Args:
+        foot_positions: (6, 3) feet in the body frame, m.
+        contact: (6,) ground contact 0..1 (only a foot on the ground can be trodden on).
+        time: () simulated time, s (for the external stimulus window).
+        r6: rule-6 parameters.
+        cfg: static configuration (hard or soft comparisons).
+
+    Returns:
+        (6, 6) ``max(touch, external)``: touch = k's foot within ``radius`` of s's foot.
+    """
+    xy = foot_positions[:, :2]
+    dist = jnp.sqrt(jnp.sum((xy[:, None, :] - xy[None, :, :]) ** 2, axis=-1) + 1e-12)
+    touch = gates.above(r6.radius - dist, cfg, 0.01) * contact[:, None]
+    lo, hi = r6.stimulus_window[0], r6.stimulus_window[1]
+    external = r6.stimulus * gates.window(time, lo, hi, cfg, 0.1)
+    return jnp.maximum(touch, external[:, None])
+
+
+def channel_inputs(
+    o_forward: jnp.ndarray, o_backward: jnp.ndarray, o_leg: jnp.ndarray, r6: Rule6Params
+) -> jnp.ndarray:
+    """Inputs of the rule-6 channel units, (6, 6): open in forward AND backward walking.
+
+    The reflex is active in both directions (seed Sect. 4.2), so the channel is driven by the
+    sum of the forward and backward units (one is active after their WTA) and both leg units.
+    """
+    direction_units = jnp.clip(o_forward + o_backward, 0.0, 1.0)
+    return r6.edges * direction_units * o_leg[:, None] * o_leg[None, :]
+
+
+def motivation_inputs(state: Rule6State, r6: Rule6Params) -> jnp.ndarray:
+    """(N_UNITS,) TOT pulse into the swing (+drive) and stance (−drive) units, from last step.
+
+    The pulse lasts ``pulse_duration`` after the trigger; the swing state then holds itself
+    (self-excitation) until the next touchdown, as every swing.
+    """
+    pulse = r6.drive * state.active * (state.timer < r6.pulse_duration)
+    head = jnp.zeros(T.N_GLOBAL_UNITS + 6 * T.SWING)
+    tail = jnp.zeros(T.N_UNITS - T.N_GLOBAL_UNITS - 6 * (T.STANCE + 1))
+    assert T.STANCE == T.SWING + 1
+    return jnp.concatenate([head, pulse, -pulse, tail])
+
+
+def update(
+    state: Rule6State,
+    r6: Rule6Params,
+    was_swinging: jnp.ndarray,
+    swinging: jnp.ndarray,
+    stimulus: jnp.ndarray,
+    channel_in: jnp.ndarray,
+    channel_tau: jnp.ndarray,
+    foot_x: jnp.ndarray,
+    o_target_fw: jnp.ndarray,
+    o_target_bw: jnp.ndarray,
+    cfg: Config,
+) -> tuple[Rule6State, jnp.ndarray]:
+    """Advance the reflex by one control step.
+
+    Args:
+        state: rule-6 state of the previous step.
+        r6: rule-6 parameters.
+        was_swinging, swinging: (6,) swing state before / after this step's motivation update.
+        stimulus: (6, 6) ``[s, k]`` tarsus stimulus (``tarsus_stimulus``).
+        channel_in: (6, 6) channel-unit inputs (``channel_inputs``).
+        channel_tau: () channel time constant, s.
+        foot_x: (6,) foot x, body frame, m (the touchdown position of a triggering leg).
+        o_target_fw, o_target_bw: (6,) Target-net motivation outputs of each leg.
+        cfg: static configuration.
+
+    Returns:
+        (new state, trigger (6,) 1 at the step a TOT step is elicited).
+    """
+    dt = cfg.ctrl_dt
+    channel = state.channel + jnp.minimum(dt / channel_tau, 1.0) * (channel_in - state.channel)
+    gated = r6.gain * motivation.outputs(channel) * stimulus
+    felt = jnp.clip(jnp.sum(gated, axis=0), 0.0, 1.0)
+    # Rule 6 acts only at the end of a regular swing (seed Sect. 4.2), not of a TOT step.
+    ended = was_swinging * (1.0 - swinging)
+    trigger = ended * (1.0 - state.active) * gates.above(felt - TRIGGER_LEVEL, cfg, 0.1)
+    # Lower level of the step generator: the step goes against the walking direction that the
+    # leg's Target-net units signal (target_fw vs target_bw, mutual inhibition; Fig. 4 dotted).
+    d = o_target_fw - o_target_bw
+    target = jnp.where(trigger > 0.5, foot_x - d * r6.step_length, state.target)
+    running = (1.0 - ended) * jnp.maximum(swinging, (state.timer < r6.pulse_duration) * 1.0)
+    active = jnp.maximum(trigger, state.active * running)
+    timer = jnp.where(trigger > 0.5, 0.0, state.timer + dt)
+    return Rule6State(channel=channel, active=active, target=target, timer=timer), trigger
+
+
+def swing_target(state: Rule6State, aep_target: jnp.ndarray) -> jnp.ndarray:
+    """(6,) x target of the Swing-net: the TOT step's target while it runs, else the AEP."""
+    return state.active * state.target + (1.0 - state.active) * aep_target
+
+
+def swing_direction(state: Rule6State, direction: jnp.ndarray) -> jnp.ndarray:
+    """(6,) direction of each leg's swing: reversed during a TOT step (Swing-net 1 crosstalk)."""
+    return direction * (1.0 - 2.0 * state.active)
