@@ -25,47 +25,69 @@ from walknet_jax.types import Commands, Config, ControllerState, Params, Sensors
 
 
 def init_controller(params: Params, cfg: Config) -> ControllerState:
-    """Controller state of a walking hexapod with every leg in stance at its start posture."""
+    """Controller state of a walking hexapod with every leg in stance at its start posture.
+
+    A negative velocity command starts it walking backward: backward and target_bw units on,
+    the backward rules' channels open and the swing targets at the bw AEPs.
+    """
     del cfg
     activation = jnp.asarray(motivation.initial_activation(), dtype=jnp.float32)
     present = params.leg_mask
     leg_idx = T.N_GLOBAL_UNITS + T.LEG * 6 + jnp.arange(6)
     activation = activation.at[leg_idx].set(present)
-    channel = rules.edge_masks(params.rules) * (params.velocity >= 0)
+    backward = params.velocity < 0
+    swapped = jnp.asarray(motivation.initial_activation(backward=True), dtype=jnp.float32)
+    activation = jnp.where(backward, swapped.at[leg_idx].set(present), activation)
+    direction = jnp.where(backward, -1.0, 1.0)
+    masks = rules.edge_masks(rules.rules_for_direction(params.rules, direction))
+    channel = masks * (1.0 - params.rules.channel_inhibition[:, None, None])
     return ControllerState(
         activation=activation,
         channel=channel.astype(jnp.float32),
         swinging=jnp.zeros(6),
         time_in_state=jnp.full(6, 1.0),
         pep_shift=jnp.zeros(6),
-        aep_target=params.swing.aep_x_fw,
+        aep_target=jnp.where(backward, params.swing.aep_x_bw, params.swing.aep_x_fw),
         lift_state=jnp.zeros((6, 2)),
     )
 
 
-def channel_inputs(o_forward, o_leg, o_target_fw, params: Params) -> jnp.ndarray:
-    """Inputs of the coordination-channel units, (N_RULES, 6, 6).
-
-    A channel is driven by the forward unit (the seed's rules are those of forward walking) and
-    requires both legs' leg units; rule 4 channels are driven by the receiver's target_fw unit;
-    the middle-leg channel opens only when the middle leg of that side is missing.
-    """
-    masks = rules.edge_masks(params.rules)
-    both = o_leg[:, None] * o_leg[None, :]
-    forward = o_forward * both
-    missing_middle = pep.middle_leg_missing(params.leg_mask)
+def _channel_drive(masks, o_direction, o_target, both, missing_middle) -> jnp.ndarray:
+    """(N_RULES, 6, 6) drive of one walking direction's channels (its edges ``masks``)."""
+    drive = o_direction * both
     # Channel order: rules 1, 2, 3, 4, 5, middle-leg influence (types.RULE_NAMES).
     base = jnp.stack(
         [
-            forward,
-            forward,
-            forward,
-            o_target_fw[None, :] * both,
-            forward,
-            forward * missing_middle[None, :],
+            drive,
+            drive,
+            drive,
+            o_target[None, :] * both,
+            drive,
+            drive * missing_middle[None, :],
         ]
     )
     return masks * base
+
+
+def channel_inputs(o_forward, o_backward, o_leg, o_target_fw, o_target_bw, params: Params):
+    """Inputs of the coordination-channel units, (N_RULES, 6, 6).
+
+    The channels of the forward rules' edges are driven by the forward unit, those of the
+    backward rules' edges (front↔hind mirrored, ``rules.backward_rules``) by the backward unit
+    (seed Sect. 3.3, Fig. 4: the fw/bw units select the coordination influences). A channel
+    requires both legs' leg units; rule 4 channels are driven by the receiver's target_fw
+    (target_bw) unit; the middle-leg channel opens only when the middle leg of that side is
+    missing. ``rules.channel_inhibition`` is an inhibitory input per rule (curve walking
+    silences rule 4 this way, seed Sect. 4). In forward walking the backward terms are exactly
+    0, so the inputs equal those of the forward-only network.
+    """
+    both = o_leg[:, None] * o_leg[None, :]
+    missing_middle = pep.middle_leg_missing(params.leg_mask)
+    masks_fw = rules.edge_masks(params.rules)
+    masks_bw = rules.edge_masks(rules.backward_rules(params.rules))
+    fw = _channel_drive(masks_fw, o_forward, o_target_fw, both, missing_middle)
+    bw = _channel_drive(masks_bw, o_backward, o_target_bw, both, missing_middle)
+    return fw + bw - params.rules.channel_inhibition[:, None, None]
 
 
 def walknet_step(
@@ -117,14 +139,21 @@ def walknet_step(
 
     # 5. Coordination channels (seed Sect. 3.3) and rules (Sect. 3.2).
     channel_rate = jnp.minimum(dt / mp.channel_tau, 1.0)
-    target_fw = new_leg_o[T.TARGET_FW]
-    channel = state.channel + channel_rate * (
-        channel_inputs(motivation.outputs(activation)[T.FORWARD], o_leg, target_fw, params)
-        - state.channel
+    new_o = motivation.outputs(activation)
+    drive = channel_inputs(
+        new_o[T.FORWARD],
+        new_o[T.BACKWARD],
+        o_leg,
+        new_leg_o[T.TARGET_FW],
+        new_leg_o[T.TARGET_BW],
+        params,
     )
+    channel = state.channel + channel_rate * (drive - state.channel)
     gated = motivation.outputs(channel) * params.rules.gain[:, None, None]
+    # Backward walking: the rules with front↔hind mirrored edges (rules.backward_rules).
+    rule_params = rules.rules_for_direction(params.rules, direction)
     rel_load = pep.relative_load(sensors.load, params.leg_mask)
-    load_signal = pep.load_signal(rel_load, params.rules)
+    load_signal = pep.load_signal(rel_load, rule_params)
     shifts = rules.all_shifts(
         swinging,
         time_in_state,
@@ -134,12 +163,12 @@ def walknet_step(
         direction,
         params.velocity,
         load_signal,
-        params.rules,
+        rule_params,
         cfg,
     )
     pep_shift = jnp.sum(shifts * gated, axis=(0, 1))
     # Rule 4: the swing target is set while the leg is in stance and kept during its swing.
-    new_target = target_net.rule4_target(foot_x, aep_x, pep_x, gated[3], params.rules)
+    new_target = target_net.rule4_target(foot_x, aep_x, pep_x, gated[3], rule_params)
     aep_target = jnp.where(swinging > 0.5, state.aep_target, new_target)
 
     # 6. Swing-net and Stance-net, gated by their motivation units and summed.

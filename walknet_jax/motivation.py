@@ -158,13 +158,17 @@ def leg_outputs(activation: jnp.ndarray) -> jnp.ndarray:
     return outputs(activation[T.N_GLOBAL_UNITS :]).reshape(len(T.LEG_UNIT_KINDS), 6)
 
 
-def initial_activation(standing: bool = False) -> np.ndarray:
-    """(N_UNITS,) activations of a walking (or standing), forward-facing hexapod in stance."""
+def initial_activation(standing: bool = False, backward: bool = False) -> np.ndarray:
+    """(N_UNITS,) activations of a walking (or standing) hexapod in stance.
+
+    Forward-walking units (forward, target_fw) on, or with ``backward`` the backward and
+    target_bw units (the bw Target-net memories).
+    """
     a = np.zeros(T.N_UNITS)
     a[T.STAND if standing else T.WALK] = 1.0
-    a[T.FORWARD] = 1.0
+    a[T.BACKWARD if backward else T.FORWARD] = 1.0
     for k in range(6):
         a[T.leg_unit(T.LEG, k)] = 1.0
         a[T.leg_unit(T.STANCE, k)] = 1.0
-        a[T.leg_unit(T.TARGET_FW, k)] = 1.0
+        a[T.leg_unit(T.TARGET_BW if backward else T.TARGET_FW, k)] = 1.0
     return a

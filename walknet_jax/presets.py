@@ -58,6 +58,7 @@ def _rules_seed2013() -> dict:
         middle_shift=-0.20 * legs.IPSI_HIND_TO_FRONT,
         pep_min_length=np.array(0.05),
         pep_max_backshift=np.array(0.12),
+        channel_inhibition=np.zeros(len(T.RULE_NAMES)),
     )
 
 

@@ -10,8 +10,9 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
-from walknet_jax import gates
+from walknet_jax import gates, legs
 from walknet_jax.types import Config, RuleParams
 
 
@@ -183,4 +184,50 @@ def edge_masks(rules: RuleParams) -> jnp.ndarray:
             jnp.eye(6),
             nz(rules.middle_shift),
         ]
+    )
+
+
+#: (6, 6) permutation swapping front and hind legs of each side (L1↔L3, R1↔R3; middle fixed).
+FRONT_HIND_MIRROR = np.eye(6)[[legs.leg_index(f"{n[0]}{4 - int(n[1])}") for n in legs.LEG_NAMES]]
+#: RuleParams fields that are (6, 6) sender→receiver tables (mirrored for backward walking).
+EDGE_FIELDS = (
+    "r1_swing_shift",
+    "r2_shift",
+    "r3_shift",
+    "r3_is_ipsi",
+    "r4_weight",
+    "r5_coactivation",
+    "middle_shift",
+)
+
+
+def backward_rules(rules: RuleParams) -> RuleParams:
+    """The rules of backward walking: every sender→receiver table mirrored front↔hind.
+
+    In backward walking the hind legs lead. The seed (Sect. 4.2, after Düsterhus and Schmitz
+    2009) reports that a rule-1-like influence is active in backward walking "and shows a
+    functionally analogous behavior as during forward walking although the target motoneuron
+    pools are inverted", and the same "in principle" for rule 3; Schilling and Cruse (2008)
+    extend Walknet to backward walking by swapping the AEP/PEP memories. We therefore keep every
+    rule's form and constants and only exchange the anterior/posterior roles: edge
+    ``s→r`` becomes ``m(s)→m(r)`` with ``m`` = L1↔L3, R1↔R3 (``P S P``, P a permutation), so
+    rules 1/2 act from the body's front legs (posterior in the walking direction) to the legs
+    behind them, rule 3 and rule-4 targeting from the hind legs forward, the segment-dependent
+    contralateral rule-3 constants follow their segment's walking-direction role, and the
+    middle-leg influence runs front → hind. The metachronal wave then runs front → hind in the
+    body frame, i.e. again from the rear to the front of the walking direction.
+    """
+    p = jnp.asarray(FRONT_HIND_MIRROR, dtype=jnp.float32)
+    return rules.replace(**{f: p @ getattr(rules, f) @ p for f in EDGE_FIELDS})
+
+
+def rules_for_direction(rules: RuleParams, direction: jnp.ndarray) -> RuleParams:
+    """``rules`` when walking forward (``direction`` = +1), ``backward_rules`` when −1.
+
+    Selected with ``jnp.where``, so forward walking uses the original tables bit for bit.
+    """
+    bw = backward_rules(rules)
+    fwd = direction > 0
+    return rules.replace(
+        **{f: jnp.where(fwd, getattr(rules, f), getattr(bw, f)) for f in EDGE_FIELDS}
     )

@@ -95,6 +95,9 @@ class RuleParams(PyTreeNode):
             load (seed Sect. 4.2), m.
         pep_min_length: () PEP threshold ≤ AEP − this (minimum step), m.
         pep_max_backshift: () PEP threshold ≥ PEP − this (workspace limit), m.
+        channel_inhibition: (N_RULES,) external inhibitory input to each rule's coordination-
+            channel units (seed Sect. 3.3: channels "can be modulated (e.g., during curve
+            walking)"; ≥ 1 silences the rule through its units, e.g. rule 4 in curves), 0 = none.
     """
 
     gain: Array
@@ -123,6 +126,7 @@ class RuleParams(PyTreeNode):
     middle_shift: Array
     pep_min_length: Array
     pep_max_backshift: Array
+    channel_inhibition: Array
 
 
 class SwingParams(PyTreeNode):
