@@ -24,10 +24,12 @@ def body_velocity_command(params: Params, o_walk: jnp.ndarray, n_stance: jnp.nda
 
     With ``leg_speed_coupling = c`` the speed is ``v·(1 + c·(4 − n_stance)/4)``, a first-order
     model of Walknet's body model, which moves faster with fewer legs on the ground (reference
-    notes §1.7: 0.34 mm/iteration with 6 legs vs 0.50 with 3–4).
+    notes §1.7: 0.34 mm/iteration with 6 legs vs 0.50 with 3–4). The factor scales the yaw rate
+    as well (the whole body motion), so that the turning radius ``v/ω`` of curve walking does
+    not depend on how many legs are on the ground.
     """
     factor = 1.0 + params.stance.leg_speed_coupling * (4.0 - n_stance) / 4.0
-    return o_walk * jnp.stack([params.velocity * factor, params.yaw_rate])
+    return o_walk * jnp.stack([params.velocity * factor, params.yaw_rate * factor])
 
 
 def kinematic_stance_velocities(
