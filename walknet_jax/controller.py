@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
-from walknet_jax import gates, motivation, pep, rules, stance_net, swing_net, target_net
+from walknet_jax import gates, motivation, pep, rule6, rules, stance_net, swing_net, target_net
 from walknet_jax import types as T
 from walknet_jax.types import Commands, Config, ControllerState, Params, Sensors
 
@@ -49,6 +49,7 @@ def init_controller(params: Params, cfg: Config) -> ControllerState:
         pep_shift=jnp.zeros(6),
         aep_target=jnp.where(backward, params.swing.aep_x_bw, params.swing.aep_x_fw),
         lift_state=jnp.zeros((6, 2)),
+        rule6=rule6.init_state(params.rule6, present),
     )
 
 
@@ -125,6 +126,7 @@ def walknet_step(
     touchdown = sensors.contact * (1.0 - starter)
     inputs = motivation.command_inputs(params.velocity, params.leg_mask)
     inputs = inputs + motivation.sensor_inputs(beyond_pep, touchdown, mp.sensor_gain)
+    inputs = inputs + rule6.motivation_inputs(state.rule6, params.rule6)  # TOT pulse (rule 6)
 
     # 4. Low-pass update of the whole network; swing state = swing output > stance output.
     activation = motivation.update(state.activation, mp.weights, mp.bias, mp.tau, inputs, dt)
@@ -170,15 +172,37 @@ def walknet_step(
     # Rule 4: the swing target is set while the leg is in stance and kept during its swing.
     new_target = target_net.rule4_target(foot_x, aep_x, pep_x, gated[3], rule_params)
     aep_target = jnp.where(swinging > 0.5, state.aep_target, new_target)
+    # Rule 6 (treading-on-tarsus, seed Sect. 4.2): at the end of a swing on the anterior
+    # neighbour's tarsus, a short step opposite to the walking direction (rule6.py).
+    r6_state, _ = rule6.update(
+        state.rule6,
+        params.rule6,
+        state.swinging,
+        swinging,
+        rule6.tarsus_stimulus(
+            sensors.foot_positions, sensors.contact, sensors.time, params.rule6, cfg
+        ),
+        rule6.channel_inputs(
+            motivation.outputs(activation)[T.FORWARD],
+            motivation.outputs(activation)[T.BACKWARD],
+            o_leg,
+            params.rule6,
+        ),
+        mp.channel_tau,
+        foot_x,
+        new_leg_o[T.TARGET_FW],
+        new_leg_o[T.TARGET_BW],
+        cfg,
+    )
 
     # 6. Swing-net and Stance-net, gated by their motivation units and summed.
     lift_state = swing_net.lift_filters(state.lift_state, o_swing, params.swing, dt)
     qdot_swing = swing_net.swing_velocities(
         sensors.joint_angles,
-        aep_target,
+        rule6.swing_target(r6_state, aep_target),
         o_swing,
         lift_state,
-        direction,
+        rule6.swing_direction(r6_state, direction),
         params.swing,
         params.stance.body_height,
         cfg,
@@ -198,6 +222,7 @@ def walknet_step(
         pep_shift=pep_shift,
         aep_target=aep_target,
         lift_state=lift_state,
+        rule6=r6_state,
     )
     commands = Commands(
         joint_velocities=joint_velocities,

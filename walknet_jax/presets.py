@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from walknet_jax import legs, motivation
+from walknet_jax import legs, motivation, rule6
 from walknet_jax import types as T
 
 PRESETS = ("seed2013", "hector2021", "tuned", "tuned_mjx")
@@ -105,6 +105,8 @@ def _base(rules: dict, swing: dict, min_swing: float, velocity: float) -> T.Para
             velocity_feedback=np.array(1.0),
             propulsion_gain=np.array(1.0),
         ),
+        # Rule 6 (TOT reflex) is off: not in the seed's Walknet (Sect. 3.2) nor in Hector's.
+        rule6=T.Rule6Params(**rule6.default_params(gain=0.0)),
     )
     return T.as_array_tree(params)
 

@@ -177,6 +177,33 @@ class StanceParams(PyTreeNode):
     propulsion_gain: Array
 
 
+class Rule6Params(PyTreeNode):
+    """Rule 6, the treading-on-tarsus reflex (Graham 1979; seed Sect. 4.2; ``rule6.py``).
+
+    Attributes:
+        gain: () 0 = rule off (the presets), 1 = on; multiplies the channel output.
+        edges: (6, 6) ``[sender, receiver]`` whose tarsus elicits whose reflex (ipsilateral
+            anterior → posterior: L1→L2, L2→L3, R1→R2, R2→R3), dimensionless.
+        radius: () the receiver's foot within this horizontal distance of the sender's foot at
+            the end of its swing treads on the sender's tarsus, m.
+        step_length: () length of the short step away (opposite to the walking direction), m.
+        drive: () strength of the TOT pulse into the receiver's swing (+) and stance (−) units.
+        pulse_duration: () length of that pulse, s.
+        stimulus: (6,) external tactile stimulus on each leg's tarsus (an experimenter's
+            brush, Schmitz and Hassfeld 1989), 0..1.
+        stimulus_window: (2,) start and end of the external stimulus, s.
+    """
+
+    gain: Array
+    edges: Array
+    radius: Array
+    step_length: Array
+    drive: Array
+    pulse_duration: Array
+    stimulus: Array
+    stimulus_window: Array
+
+
 class Params(PyTreeNode):
     """Every sweepable / differentiable number of one hexapod.
 
@@ -185,7 +212,7 @@ class Params(PyTreeNode):
         yaw_rate: () commanded turning rate, rad/s (curve walking).
         leg_mask: (6,) 1 = leg present, 0 = amputated.
         start_phase: (6,) initial position of each foot along its stance, 0 = AEP, 1 = PEP.
-        motivation, rules, swing, stance: see their classes.
+        motivation, rules, swing, stance, rule6: see their classes.
     """
 
     velocity: Array
@@ -196,6 +223,7 @@ class Params(PyTreeNode):
     rules: RuleParams
     swing: SwingParams
     stance: StanceParams
+    rule6: Rule6Params
 
 
 @dataclasses.dataclass(frozen=True)
@@ -289,6 +317,22 @@ class Commands(PyTreeNode):
     body_velocity: Array
 
 
+class Rule6State(PyTreeNode):
+    """Scan carry of rule 6, the treading-on-tarsus reflex (``rule6.py``).
+
+    Attributes:
+        channel: (6, 6) rule-6 coordination-channel unit activations ``[sender, receiver]``.
+        active: (6,) 1 from the trigger until the end of the leg's TOT step.
+        target: (6,) x target of the TOT step, body frame, m.
+        timer: (6,) time since the last trigger, s.
+    """
+
+    channel: Array
+    active: Array
+    target: Array
+    timer: Array
+
+
 class ControllerState(PyTreeNode):
     """Scan carry of the controller for one hexapod.
 
@@ -300,6 +344,7 @@ class ControllerState(PyTreeNode):
         pep_shift: (6,) PEP shift computed last step (seen by the PEP sensor one step later), m.
         aep_target: (6,) current swing target x (Target-net), m.
         lift_state: (6, 2) Swing-net 2/3 filter states.
+        rule6: treading-on-tarsus reflex state.
     """
 
     activation: Array
@@ -309,6 +354,7 @@ class ControllerState(PyTreeNode):
     pep_shift: Array
     aep_target: Array
     lift_state: Array
+    rule6: Rule6State
 
 
 def as_array_tree(tree):
