@@ -42,15 +42,21 @@ a velocity exceeds ``DIVERGED_VELOCITY``, the configuration is frozen at its las
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import importlib.util
 import pathlib
+import sys
 
 import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
-from mujoco import mjx
+
+# MJX prints "Failed to import warp" to stdout when the optional warp backend is absent; send it
+# to stderr so that stdout stays machine-readable (``walknet bench --json``).
+with contextlib.redirect_stdout(sys.stderr):
+    from mujoco import mjx
 
 from walknet_jax import kinematics, legs
 from walknet_jax.struct import PyTreeNode
