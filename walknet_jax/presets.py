@@ -56,6 +56,11 @@ def _rules_seed2013() -> dict:
         r5_coactivation=0.5 * legs.NEIGHBOURS,
         r5_threshold=np.array(0.5),
         middle_shift=-0.20 * legs.IPSI_HIND_TO_FRONT,
+        # Middle-leg influence (seed Sect. 4.2 gives no constants): the front leg is held while
+        # the hind leg swings or is in its first 40 % of stance and lifts when the hind leg
+        # passes that point, so the two alternate (scenario `amputation`).
+        middle_trigger_shift=0.30 * legs.IPSI_HIND_TO_FRONT,
+        middle_threshold=np.array(0.6),
         pep_min_length=np.array(0.05),
         pep_max_backshift=np.array(0.12),
         channel_inhibition=np.zeros(len(T.RULE_NAMES)),

@@ -91,8 +91,13 @@ class RuleParams(PyTreeNode):
         r5_pep_gain: () PEP shift per unit of relative load excess (< 0 shifts back), m.
         r5_coactivation: (6, 6) weight of a neighbour's supra-threshold load in the local signal.
         r5_threshold: () relative load above which a neighbour's load is passed on.
-        middle_shift: (6, 6) hind→front shift while the hind leg swings, gated by missing middle
-            load (seed Sect. 4.2), m.
+        middle_shift: (6, 6) hind→front shift while the hind leg swings or is in the early part
+            of its stance (farther than ``middle_threshold`` ahead of its PEP), gated by missing
+            middle load (seed Sect. 4.2), m.
+        middle_trigger_shift: (6, 6) hind→front shift while the hind leg's stance position is in
+            the window ``[thr − r3_window[0], thr]`` below that threshold (front lift-off), m.
+        middle_threshold: () ``thr`` as a fraction of the hind leg's |AEP − PEP| (distance
+            still ahead of its PEP), dimensionless.
         pep_min_length: () PEP threshold ≤ AEP − this (minimum step), m.
         pep_max_backshift: () PEP threshold ≥ PEP − this (workspace limit), m.
         channel_inhibition: (N_RULES,) external inhibitory input to each rule's coordination-
@@ -124,6 +129,8 @@ class RuleParams(PyTreeNode):
     r5_coactivation: Array
     r5_threshold: Array
     middle_shift: Array
+    middle_trigger_shift: Array
+    middle_threshold: Array
     pep_min_length: Array
     pep_max_backshift: Array
     channel_inhibition: Array
