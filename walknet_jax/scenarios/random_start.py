@@ -1,0 +1,190 @@
+"""Random start postures (issue 8 scenario 5, seed Sect. 4).
+
+Seed Sect. 4: Walknet shows "converging to a stable walking pattern when starting from arbitrary
+leg configurations" (Kindermann 2002). Claim judged here: from random initial leg
+configurations, at least 99 % of the runs are in their stable pattern within 5 steps.
+
+A random start (one PRNG key per run, kinematic body, preset ``tuned``):
+
+* every foot at a uniformly random position along its stance, ``start_phase`` in
+  ``[−PHASE_BEYOND, 1 + PHASE_BEYOND]`` (0 = AEP, 1 = PEP; beyond both ends of the stance);
+* each leg independently in its swing state with probability ``P_SWING``: its foot raised by a
+  random ``[0, MAX_LIFT]`` m, its swing unit on and its stance unit off, at the start of a
+  swing (so the minimum swing time applies), set through the controller state.
+
+Convergence is counted by ``pattern.steps_to_convergence`` on leg L1 (definition in its module
+doc: the last 3 steps define the final pattern; converged from step n on when step n and every
+later step match it, phases within 0.1 cycles and period within 15 %), so any stable attractor
+counts, not only the one reached from the default start. Velocities are those where ``tuned``
+walks in a periodic pattern at all (0.4–0.75 m/s): at 0.2–0.3 m/s even the default start never
+settles into a repeating pattern (`pattern` finds no stable final pattern), so the claim is not
+defined there; this is reported as ``default_start_stable`` per velocity.
+"""
+
+from __future__ import annotations
+
+import functools
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from matplotlib.figure import Figure
+
+from walknet_jax import kinematics, presets, rollout
+from walknet_jax import types as T
+from walknet_jax.scenarios import ScenarioResult, pattern, scenario
+from walknet_jax.types import Config, Params
+
+VELOCITIES = (0.4, 0.5, 0.6, 0.75)  # m/s
+CHECK_VELOCITIES = (0.2, 0.3)  # m/s: default-start stability only (no periodic pattern there)
+PHASE_BEYOND = 0.1  # start_phase range beyond AEP and PEP (0.1 × 0.3 m = 3 cm)
+P_SWING = 0.25  # probability of a leg starting in swing
+MAX_LIFT = 0.06  # m: largest foot height of a leg that starts in swing
+MAX_STEPS = 5  # the claim: stable within this many steps
+MIN_FRACTION = 0.99  # the claim: of the runs
+DURATION = 30.0  # s
+N_FULL, N_QUICK = 1000, 64
+
+
+def random_start(params: Params, cfg: Config, key: jax.Array):
+    """A random start posture and swing/stance state (module doc) for one hexapod.
+
+    Args:
+        params: one hexapod's parameters (``start_phase`` is replaced).
+        cfg: static configuration.
+        key: PRNG key of this run.
+
+    Returns:
+        (params with the drawn ``start_phase``, carry (controller state, body state)).
+    """
+    k_phase, k_swing, k_lift = jax.random.split(key, 3)
+    phase = jax.random.uniform(k_phase, (6,), minval=-PHASE_BEYOND, maxval=1.0 + PHASE_BEYOND)
+    swing = (jax.random.uniform(k_swing, (6,)) < P_SWING).astype(jnp.float32) * params.leg_mask
+    lift = jax.random.uniform(k_lift, (6,), maxval=MAX_LIFT) * swing
+    params = params.replace(start_phase=phase)
+    ctrl, body = rollout.initial_state(params, cfg, key)
+    feet = kinematics.forward_kinematics(body.joint_angles)
+    raised = kinematics.inverse_kinematics(feet.at[:, 2].add(lift))[0]
+    body = body.replace(joint_angles=jnp.where(swing[:, None] > 0.5, raised, body.joint_angles))
+    # Swing / stance motivation units (seed Sect. 3.3): swing legs start a fresh swing.
+    sw_units = T.N_GLOBAL_UNITS + T.SWING * 6 + jnp.arange(6)
+    st_units = T.N_GLOBAL_UNITS + T.STANCE * 6 + jnp.arange(6)
+    activation = ctrl.activation.at[sw_units].set(swing).at[st_units].set(1.0 - swing)
+    ctrl = ctrl.replace(
+        activation=activation,
+        swinging=swing,
+        time_in_state=jnp.where(swing > 0.5, 0.0, ctrl.time_in_state),
+    )
+    return params, (ctrl, body)
+
+
+@functools.partial(jax.jit, static_argnames=("cfg",))
+def run_batch(params: Params, cfg: Config, keys: jax.Array):
+    """Vmapped rollouts from random starts; ``params`` leaves and ``keys`` carry the batch axis.
+
+    Returns:
+        (Record with a leading run axis, (B, 6) drawn start phases, (B, 6) start swing states).
+    """
+
+    def one(p, k):
+        p, carry = random_start(p, cfg, k)
+        return rollout.simulate(p, cfg, k, carry=carry)[1], p.start_phase, carry[0].swinging
+
+    return jax.vmap(one)(params, keys)
+
+
+def analyse(swinging, dt, velocity) -> dict:
+    """Steps to convergence of every run, (B, T, 6) records → per-run arrays."""
+    res = [pattern.steps_to_convergence(sw, dt, 0) for sw in swinging]
+    steps = np.array([r["steps"] if r["steps"] is not None else -1 for r in res])
+    return {
+        "velocity": np.asarray(velocity),
+        "steps": steps,
+        "stable": np.array([r["stable"] for r in res]),
+        "n_steps": np.array([r["n_steps"] for r in res]),
+    }
+
+
+def histogram(steps, velocity, path) -> Figure:
+    """Histogram of steps to convergence per velocity (runs never converged at the right)."""
+    fig = Figure(figsize=(7.0, 4.0), layout="constrained")
+    ax = fig.add_subplot()
+    top = int(max(steps.max(), MAX_STEPS)) + 2
+    edges = np.arange(0.5, top + 1.5)
+    data = [np.where(steps[velocity == v] < 0, top, steps[velocity == v]) for v in VELOCITIES]
+    ax.hist(data, edges, stacked=True, label=[f"{v} m/s" for v in VELOCITIES])
+    ax.axvline(MAX_STEPS + 0.5, color="k", ls="--", lw=1)
+    ax.text(MAX_STEPS + 0.6, ax.get_ylim()[1] * 0.9, f"claim: ≤ {MAX_STEPS} steps", fontsize=8)
+    ax.set_xticks(range(1, top + 1), [*map(str, range(1, top)), "never"], fontsize=7)
+    ax.set_xlabel("steps of L1 until the final pattern is reached (count)")
+    ax.set_ylabel("runs (count)")
+    within = np.mean((steps >= 1) & (steps <= MAX_STEPS))
+    ax.set_title(
+        f"{steps.size} random starts (tuned, kinematic body): {100 * within:.1f} % stable "
+        f"within {MAX_STEPS} steps"
+    )
+    ax.legend(fontsize=8)
+    fig.savefig(path, dpi=110)
+    return fig
+
+
+@scenario(
+    "random-start",
+    "random leg positions and swing states: fraction stable within 5 steps (claim ≥ 99 %)",
+)
+def run(out: Path, quick: bool) -> ScenarioResult:
+    """``N_QUICK`` (quick) or ``N_FULL`` random starts spread evenly over ``VELOCITIES``."""
+    n = N_QUICK if quick else N_FULL
+    cfg = Config(duration=DURATION)
+    dt = cfg.ctrl_dt
+    base = presets.get_preset("tuned")
+    velocity = np.resize(np.repeat(VELOCITIES, -(-n // len(VELOCITIES))), n)
+    params = rollout.batch_params(base, n).replace(velocity=jnp.asarray(velocity, jnp.float32))
+    keys = jax.vmap(lambda i: jax.random.fold_in(jax.random.key(5), i))(jnp.arange(n))
+    rec, phase, swing = jax.device_get(run_batch(params, cfg, keys))
+    res = analyse(np.asarray(rec.swinging), dt, velocity)
+    within = (res["steps"] >= 1) & (res["steps"] <= MAX_STEPS)
+    fell = np.asarray(rec.fell).any(axis=1)
+    # Default start at every velocity: is there a stable pattern at all?
+    check = (*CHECK_VELOCITIES, *VELOCITIES)
+    default = rollout.batch_params(base, len(check)).replace(velocity=jnp.asarray(check))
+    drec = jax.device_get(
+        rollout.rollout_batch(default, cfg, jax.random.split(keys[0], len(check)))
+    )
+    dres = analyse(np.asarray(drec.swinging), dt, check)
+    out = Path(out)
+    path = out / "random_start_histogram.png"
+    histogram(res["steps"], velocity, path)
+    per_v = {}
+    for v in VELOCITIES:
+        sel = velocity == v
+        per_v[f"{v}"] = {
+            "runs": int(sel.sum()),
+            "fraction_within_5_steps": float(within[sel].mean()),
+            "fraction_stable_by_end": float(res["stable"][sel].mean()),
+            "median_steps": float(
+                np.median(np.where(res["steps"][sel] < 0, 99, res["steps"][sel]))
+            ),
+            "max_steps": int(res["steps"][sel].max()),
+        }
+    fraction = float(within.mean())
+    metrics = {
+        "runs": n,
+        "duration_s": DURATION,
+        "velocities_mps": list(VELOCITIES),
+        "fraction_within_5_steps": fraction,
+        "fraction_stable_by_end": float(res["stable"].mean()),
+        "fraction_fell": float(fell.mean()),
+        "mean_legs_starting_in_swing": float(np.mean(np.sum(swing, axis=1))),
+        "start_phase_range": [float(phase.min()), float(phase.max())],
+        "per_velocity": per_v,
+        "default_start_stable": {f"{v}": bool(s) for v, s in zip(check, dres["stable"])},
+        "default_start_steps": {f"{v}": int(s) for v, s in zip(check, dres["steps"])},
+    }
+    claim = (
+        f"From random initial leg configurations, ≥ {100 * MIN_FRACTION:.0f} % of the runs "
+        f"converge to a stable pattern within {MAX_STEPS} steps (seed Sect. 4)."
+    )
+    passed = fraction >= MIN_FRACTION
+    return ScenarioResult("random-start", claim, passed, metrics, [path])
