@@ -27,6 +27,11 @@ from walknet_jax import types as T
 
 #: Relative weight of the PEP sensor against the ground-contact sensor.
 PEP_OVER_CONTACT = 2.0
+#: Weight stand → stance. A standing, loaded foot beyond its PEP threshold drives its stance
+#: unit with −0.5 + o_stance + gain·(1 − PEP_OVER_CONTACT) + w = w − 1.5 (gain 2); stance stays
+#: saturated (≥ 1, so swing stays off) only for w ≥ 2.5. With w = 1 such a foot stepped while
+#: standing (the rules keep shifting PEP thresholds after the stop).
+STAND_TO_STANCE = 2.5
 
 
 def default_network(
@@ -66,7 +71,9 @@ def default_network(
         w[sw, st] = w[st, sw] = -m
         w[sw, T.WALK] = 0.5
         w[st, T.WALK] = 0.5
-        w[st, T.STAND] = 1.0
+        # Standing holds every leg in stance (seed Sect. 4, "Standing still and walking"),
+        # even against the PEP sensor (STAND_TO_STANCE).
+        w[st, T.STAND] = STAND_TO_STANCE
         w[sw, T.STAND] = -1.0
         # Target-net memories: forward / backward WTA.
         w[tfw, tfw] = w[tbw, tbw] = 0.5 * s
