@@ -20,6 +20,7 @@ from __future__ import annotations
 import jax.numpy as jnp
 
 from walknet_jax import gates, motivation, pep, rule6, rules, stance_net, swing_net, target_net
+from walknet_jax import swing_reflexes as reflexes
 from walknet_jax import types as T
 from walknet_jax.types import Commands, Config, ControllerState, Params, Sensors
 
@@ -49,6 +50,7 @@ def init_controller(params: Params, cfg: Config) -> ControllerState:
         pep_shift=jnp.zeros(6),
         aep_target=jnp.where(backward, params.swing.aep_x_bw, params.swing.aep_x_fw),
         lift_state=jnp.zeros((6, 2)),
+        swing_reflex=reflexes.init_state(),
         rule6=rule6.init_state(params.rule6, present),
     )
 
@@ -124,6 +126,18 @@ def walknet_step(
     beyond_pep = pep.pep_sensor(foot_x, threshold, direction, cfg)
     starter = state.swinging * gates.above(mp.min_swing_time - state.time_in_state, cfg, 0.1)
     touchdown = sensors.contact * (1.0 - starter)
+    # Levator reflex (seed Sect. 4.2): a contact at the front of a swinging leg is an obstacle,
+    # not ground, and does not end the swing (swing_reflexes.py; off in the presets).
+    reflex, obstacle = reflexes.levator_sense(
+        params.swing_reflex,
+        state.swing_reflex,
+        state.swinging,
+        sensors,
+        state.aep_target,
+        direction,
+        dt,
+    )
+    touchdown = touchdown * (1.0 - obstacle)
     inputs = motivation.command_inputs(params.velocity, params.leg_mask)
     inputs = inputs + motivation.sensor_inputs(beyond_pep, touchdown, mp.sensor_gain)
     inputs = inputs + rule6.motivation_inputs(state.rule6, params.rule6)  # TOT pulse (rule 6)
@@ -207,6 +221,33 @@ def walknet_step(
         params.stance.body_height,
         cfg,
     )
+    # Searching and the levator reflex move the swing target (seed Sect. 3.1, 4.2).
+    reflex, reflex_x, reflex_depth = reflexes.swing_target(
+        params.swing_reflex,
+        reflex,
+        swinging,
+        time_in_state,
+        foot_x,
+        aep_target,
+        direction,
+        -(params.stance.body_height + params.swing.target_depth),
+    )
+    reflexing = (params.swing_reflex.search_gain + params.swing_reflex.levator_gain) > 0
+    qdot_swing = jnp.where(
+        reflexing,
+        swing_net.swing_velocities(
+            sensors.joint_angles,
+            reflex_x,
+            o_swing,
+            lift_state,
+            direction,
+            params.swing,
+            params.stance.body_height,
+            cfg,
+            extra_depth=reflex_depth,
+        ),
+        qdot_swing,
+    )
     n_stance = jnp.sum((1.0 - swinging) * params.leg_mask)
     body_velocity = stance_net.body_velocity_command(params, o_walk, n_stance)
     qdot_stance = stance_net.stance_velocities(sensors, body_velocity, params, cfg)
@@ -222,6 +263,7 @@ def walknet_step(
         pep_shift=pep_shift,
         aep_target=aep_target,
         lift_state=lift_state,
+        swing_reflex=reflex,
         rule6=r6_state,
     )
     commands = Commands(

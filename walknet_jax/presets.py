@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from walknet_jax import legs, motivation, rule6
+from walknet_jax import swing_reflexes as reflexes
 from walknet_jax import types as T
 
 PRESETS = ("seed2013", "hector2021", "tuned", "tuned_mjx")
@@ -103,6 +104,8 @@ def _base(rules: dict, swing: dict, min_swing: float, velocity: float) -> T.Para
         ),
         rules=T.RuleParams(**rules),
         swing=T.SwingParams(**swing),
+        # Searching and the levator reflex are off (swing_reflexes.py; neutral on flat ground).
+        swing_reflex=T.SwingReflexParams(**reflexes.default_params()),
         stance=T.StanceParams(
             body_height=np.array(0.20),
             height_gain=np.array(10.0),

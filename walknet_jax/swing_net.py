@@ -29,9 +29,18 @@ def _bump_peak(tau_fast: jnp.ndarray, tau_slow: jnp.ndarray) -> jnp.ndarray:
     return jnp.exp(-t_peak / tau_slow) - jnp.exp(-t_peak / tau_fast)
 
 
-def target_angles(aep_target_x: jnp.ndarray, swing: SwingParams, body_height: jnp.ndarray):
-    """(6, 3) joint angles of the swing target (AEP below the ground by ``target_depth``)."""
-    z = -(body_height + swing.target_depth) * jnp.ones(6)
+def target_angles(
+    aep_target_x: jnp.ndarray,
+    swing: SwingParams,
+    body_height: jnp.ndarray,
+    extra_depth: jnp.ndarray | float = 0.0,
+):
+    """(6, 3) joint angles of the swing target (AEP below the ground by ``target_depth``).
+
+    ``extra_depth`` (() or (6,), m) lowers the target further (searching; < 0 raises it, the
+    levator reflex; ``swing_reflexes.py``).
+    """
+    z = -(body_height + swing.target_depth + extra_depth) * jnp.ones(6)
     target = jnp.stack([aep_target_x, swing.foot_y, z], axis=-1)
     return kinematics.inverse_kinematics(target)[0]
 
@@ -51,6 +60,7 @@ def swing_velocities(
     swing: SwingParams,
     body_height: jnp.ndarray,
     cfg: Config,
+    extra_depth: jnp.ndarray | float = 0.0,
 ) -> jnp.ndarray:
     """Desired joint velocities of a swinging leg (before gating by its swing unit), (6, 3).
 
@@ -63,11 +73,12 @@ def swing_velocities(
         swing: Swing-net parameters.
         body_height: () desired body height, m.
         cfg: ``cfg.swing_net`` selects the net.
+        extra_depth: () or (6,) the target lies this much lower still (``target_angles``), m.
 
     Returns:
         (6, 3) rad/s.
     """
-    error = target_angles(aep_target_x, swing, body_height) - joint_angles
+    error = target_angles(aep_target_x, swing, body_height, extra_depth) - joint_angles
     if cfg.swing_net == 2:
         # Antagonistic element: fast excitation minus slow inhibition of the swing motivation
         # raises the β reference first and lowers it again (peak offset = swing.lift, rad).

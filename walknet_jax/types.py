@@ -165,6 +165,47 @@ class SwingParams(PyTreeNode):
     foot_y: Array
 
 
+class SwingReflexParams(PyTreeNode):
+    """Searching and the levator reflex, expansions of Swing-net (seed Sect. 3.1, 4.2;
+    ``swing_reflexes.py``). Both are off in the presets (gain 0) and neutral on flat ground.
+
+    Attributes:
+        search_gain: () 0 = off, 1 = on: a swing still without ground contact after
+            ``search_delay`` (the foot has reached its target above a hole) keeps extending the
+            leg downward with a forward–backward search loop until it touches ground
+            (Dürr 2001; Bläsing 2006).
+        search_delay: () swing time after which an unfinished swing starts searching, s.
+        search_speed: () downward speed of the search target, m/s.
+        search_depth: () largest extra depth of the search target below the swing target, m.
+        search_amplitude: () x amplitude of the search loop, m.
+        search_frequency: () frequency of the search loop, Hz.
+        levator_gain: () 0 = off, 1 = on: a foot contact during swing while the foot is still
+            more than ``levator_distance`` behind its swing target is a stimulus at the front
+            of the leg (an obstacle), not ground: the leg is briefly retracted and lifted, then
+            the swing resumes (Levator reflex, seed Sect. 4.2; Cruse et al. 1998).
+        levator_distance: () a swing contact this far (or more) short of the target x is an
+            obstacle, m.
+        levator_retract: () the foot retracts this far behind the point of contact, m.
+        levator_lift: () and is lifted this far above the height of the contact, m.
+        levator_duration: () duration of the retract-and-lift movement, s.
+        levator_clearance: () the lifted height is kept until the foot is this far past the
+            point of contact, m.
+    """
+
+    search_gain: Array
+    search_delay: Array
+    search_speed: Array
+    search_depth: Array
+    search_amplitude: Array
+    search_frequency: Array
+    levator_gain: Array
+    levator_distance: Array
+    levator_retract: Array
+    levator_lift: Array
+    levator_duration: Array
+    levator_clearance: Array
+
+
 class StanceParams(PyTreeNode):
     """Stance-net and height control (seed Sect. 3.1).
 
@@ -219,6 +260,7 @@ class Params(PyTreeNode):
         yaw_rate: () commanded turning rate, rad/s (curve walking).
         leg_mask: (6,) 1 = leg present, 0 = amputated.
         start_phase: (6,) initial position of each foot along its stance, 0 = AEP, 1 = PEP.
+        swing_reflex: searching and levator reflex (``SwingReflexParams``).
         motivation, rules, swing, stance, rule6: see their classes.
     """
 
@@ -229,6 +271,7 @@ class Params(PyTreeNode):
     motivation: MotivationParams
     rules: RuleParams
     swing: SwingParams
+    swing_reflex: SwingReflexParams
     stance: StanceParams
     rule6: Rule6Params
 
@@ -247,6 +290,9 @@ class Config:
         impl: MJX implementation, ``'jax'`` or ``'warp'``.
         soft: use the smooth relaxation (fitting, DESIGN §7).
         tau_soft: temperature of the smooth relaxation, in units of each gate's natural scale.
+        terrain: MJX body: ``()`` = flat floor (``models/hexapod.xml``), else a terrain spec
+            ``(kind, *numbers)`` of ``walknet_jax.terrain`` (a hole, a bar …) built into a
+            variant of the same model.
     """
 
     body: Literal["kinematic", "mjx"] = "kinematic"
@@ -258,6 +304,7 @@ class Config:
     impl: Literal["jax", "warp"] = "jax"
     soft: bool = False
     tau_soft: float = 0.05
+    terrain: tuple = ()
 
     def __post_init__(self) -> None:
         if self.body not in ("kinematic", "mjx"):
@@ -340,6 +387,24 @@ class Rule6State(PyTreeNode):
     timer: Array
 
 
+class SwingReflexState(PyTreeNode):
+    """Scan carry of the levator reflex (``swing_reflexes.py``).
+
+    Attributes:
+        active: (6,) 1 from a levator-reflex trigger until the end of the leg's swing.
+        timer: (6,) time since the last trigger, s.
+        obstacle_x: (6,) x of the point of contact, body frame (moves back as the body walks), m.
+        lift_z: (6,) z the lifted foot is held at until it has passed the obstacle, body frame, m.
+        contact: (6,) ground contact of the last step (a reflex needs a contact's onset).
+    """
+
+    active: Array
+    timer: Array
+    obstacle_x: Array
+    lift_z: Array
+    contact: Array
+
+
 class ControllerState(PyTreeNode):
     """Scan carry of the controller for one hexapod.
 
@@ -351,6 +416,7 @@ class ControllerState(PyTreeNode):
         pep_shift: (6,) PEP shift computed last step (seen by the PEP sensor one step later), m.
         aep_target: (6,) current swing target x (Target-net), m.
         lift_state: (6, 2) Swing-net 2/3 filter states.
+        swing_reflex: levator-reflex state.
         rule6: treading-on-tarsus reflex state.
     """
 
@@ -361,6 +427,7 @@ class ControllerState(PyTreeNode):
     pep_shift: Array
     aep_target: Array
     lift_state: Array
+    swing_reflex: SwingReflexState
     rule6: Rule6State
 
 

@@ -148,15 +148,22 @@ def _check_impl(impl: str) -> None:
 
 
 @functools.lru_cache(maxsize=8)
-def load_model(impl: str = "jax", timestep: float = 0.002) -> _ModelInfo:
+def load_model(impl: str = "jax", timestep: float = 0.002, terrain: tuple = ()) -> _ModelInfo:
     """The hexapod as ``mujoco.MjModel`` + ``mjx.Model`` with the given physics step (cached).
 
     Args:
         impl: MJX implementation, ``'jax'`` or ``'warp'`` (clear error if warp is absent).
         timestep: physics step, s (``cfg.ctrl_dt / cfg.n_substeps``).
+        terrain: ``()`` for the flat floor of ``hexapod.xml``, else a ``walknet_jax.terrain``
+            spec (``Config.terrain``) built into a variant of the same model.
     """
     _check_impl(impl)
-    mj_model = mujoco.MjModel.from_xml_path(str(MODEL_PATH))
+    if terrain:
+        from walknet_jax import terrain as terrain_mod
+
+        mj_model = mujoco.MjModel.from_xml_string(terrain_mod.model_xml(terrain))
+    else:
+        mj_model = mujoco.MjModel.from_xml_path(str(MODEL_PATH))
     mj_model.opt.timestep = timestep
     with jax.ensure_compile_time_eval():  # concrete arrays even when first called under jit
         return _ModelInfo(mj_model, mjx.put_model(mj_model, impl=impl))
@@ -164,7 +171,7 @@ def load_model(impl: str = "jax", timestep: float = 0.002) -> _ModelInfo:
 
 def model_info(cfg: Config) -> _ModelInfo:
     """Cached model for a Config (its physics step is ``ctrl_dt / n_substeps``)."""
-    return load_model(cfg.impl, round(cfg.ctrl_dt / cfg.n_substeps, 9))
+    return load_model(cfg.impl, round(cfg.ctrl_dt / cfg.n_substeps, 9), cfg.terrain)
 
 
 def config_model(params: Params, cfg: Config) -> mjx.Model:
@@ -240,13 +247,18 @@ def tilt(rot: Array) -> Array:
 
 
 def foot_normal_forces(cfg: Config, data: mjx.Data) -> Array:
-    """(6,) normal force of each foot–floor contact, N (0 when the contact is inactive)."""
+    """(6,) normal force of each foot–floor contact, N (0 when the contact is inactive).
+
+    A foot may be either geom of a contact: MJX orders a pair by geom type, so the plane floor
+    comes first but a box (terrain, ``walknet_jax.terrain``) comes after the sphere foot.
+    """
     from mujoco.mjx._src import support  # private, but the only contact-force decoder in MJX
 
     info = model_info(cfg)
     force, idx = support.contact_force_dim(info.model, data, 3)
-    geom = data._impl.contact.geom[idx, 1]
-    onehot = (geom[:, None] == jnp.asarray(info.foot_geoms)[None, :]).astype(force.dtype)
+    geom = data._impl.contact.geom[idx]
+    feet = jnp.asarray(info.foot_geoms)[None, :]
+    onehot = ((geom[:, 1:2] == feet) | (geom[:, 0:1] == feet)).astype(force.dtype)
     return jnp.maximum(force[:, 0], 0.0) @ onehot
 
 
