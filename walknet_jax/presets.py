@@ -58,10 +58,12 @@ def _rules_seed2013() -> dict:
         r5_threshold=np.array(0.5),
         middle_shift=-0.20 * legs.IPSI_HIND_TO_FRONT,
         # Middle-leg influence (seed Sect. 4.2 gives no constants): the front leg is held while
-        # the hind leg swings or is in its first 40 % of stance and lifts when the hind leg
-        # passes that point, so the two alternate (scenario `amputation`).
+        # the hind leg swings or is in the early part of its stance and lifts when the hind leg
+        # passes thr = L (0.5 + 0.35 v), so the two alternate (scenario `amputation`): with a
+        # constant swing of ≈ 0.24 s, lift-off at half the hind leg's period needs the hind leg
+        # 0.53 L ahead of its PEP at 0.1 m/s and 0.76 L at 0.75 m/s (rules.middle_leg_influence).
         middle_trigger_shift=0.30 * legs.IPSI_HIND_TO_FRONT,
-        middle_threshold=np.array(0.6),
+        middle_threshold=np.array([0.5, 0.35]),
         pep_min_length=np.array(0.05),
         pep_max_backshift=np.array(0.12),
         channel_inhibition=np.zeros(len(T.RULE_NAMES)),

@@ -130,12 +130,14 @@ def rule5(rel_load_signal, swinging, rules: RuleParams):
     return jnp.diag(own)
 
 
-def middle_leg_influence(swinging, foot_x, pep_x, aep_x, direction, rules: RuleParams, cfg):
+def middle_leg_influence(swinging, foot_x, pep_x, aep_x, direction, v, rules: RuleParams, cfg):
     """Hind → front influence after middle-leg loss (seed Sect. 4.2), rule-1- and rule-3-like.
 
     The hind leg takes the role the lost middle leg played for the front leg: while the hind
     leg swings or is in the early part of its stance (its position ``p = d·(x − PEP)`` above
-    ``thr = middle_threshold · |AEP − PEP|``), the front leg's PEP moves back
+    ``thr = |AEP − PEP|·(c0 + c1·v)``, ``middle_threshold`` = (c0, c1); the threshold grows with
+    speed like rule 3's, because the swing lasts about the same at every speed while the stance
+    shortens), the front leg's PEP moves back
     (``middle_shift``, as rule 1); when the hind leg passes ``thr`` (window ``[thr − w, thr]``,
     ``w = r3_window[0]``, as rule 3) it moves forward (``middle_trigger_shift``), so the front leg
     lifts off near the hind leg's mid-stance and the two alternate. Its channel is gated by the
@@ -144,12 +146,14 @@ def middle_leg_influence(swinging, foot_x, pep_x, aep_x, direction, rules: RuleP
     Args:
         swinging: (6,) sender swing state; foot_x: (6,) foot x, body frame, m.
         pep_x, aep_x: (6,) default PEP / AEP x, m; direction: () +1 forward, −1 backward.
+        v: () rule velocity, m/s.
 
     Returns:
         (6, 6) shifts, m.
     """
     position = direction * (foot_x - pep_x)
-    thr = rules.middle_threshold * jnp.abs(aep_x - pep_x)
+    c0, c1 = rules.middle_threshold[0], rules.middle_threshold[1]
+    thr = jnp.minimum(c0 + c1 * v, 1.0) * jnp.abs(aep_x - pep_x)
     stance = 1.0 - swinging
     early = stance * gates.above(position - thr, cfg, scale=0.01)
     trigger = stance * gates.window(position, thr - rules.r3_window[0], thr, cfg, scale=0.01)
@@ -182,7 +186,7 @@ def all_shifts(
             rule3(swinging, foot_x, pep_x, aep_x, direction, v, rules, cfg),
             zeros,
             rule5(rel_load_signal, swinging, rules),
-            middle_leg_influence(swinging, foot_x, pep_x, aep_x, direction, rules, cfg),
+            middle_leg_influence(swinging, foot_x, pep_x, aep_x, direction, v, rules, cfg),
         ]
     )
 

@@ -96,8 +96,9 @@ class RuleParams(PyTreeNode):
             middle load (seed Sect. 4.2), m.
         middle_trigger_shift: (6, 6) hind→front shift while the hind leg's stance position is in
             the window ``[thr − r3_window[0], thr]`` below that threshold (front lift-off), m.
-        middle_threshold: () ``thr`` as a fraction of the hind leg's |AEP − PEP| (distance
-            still ahead of its PEP), dimensionless.
+        middle_threshold: (2,) c0, c1 of ``thr = |AEP − PEP|·(c0 + c1·v)``, the hind leg's
+            distance still ahead of its PEP (v: rule velocity, m/s; the form of the seed's
+            contralateral rule-3 threshold).
         pep_min_length: () PEP threshold ≤ AEP − this (minimum step), m.
         pep_max_backshift: () PEP threshold ≥ PEP − this (workspace limit), m.
         channel_inhibition: (N_RULES,) external inhibitory input to each rule's coordination-
