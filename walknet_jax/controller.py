@@ -188,7 +188,7 @@ def walknet_step(
     aep_target = jnp.where(swinging > 0.5, state.aep_target, new_target)
     # Rule 6 (treading-on-tarsus, seed Sect. 4.2): at the end of a swing on the anterior
     # neighbour's tarsus, a short step opposite to the walking direction (rule6.py).
-    r6_state, _ = rule6.update(
+    r6_state, r6_trigger = rule6.update(
         state.rule6,
         params.rule6,
         state.swinging,
@@ -204,6 +204,7 @@ def walknet_step(
         ),
         mp.channel_tau,
         foot_x,
+        sensors.body_velocity[0],
         new_leg_o[T.TARGET_FW],
         new_leg_o[T.TARGET_BW],
         cfg,
@@ -211,6 +212,7 @@ def walknet_step(
 
     # 6. Swing-net and Stance-net, gated by their motivation units and summed.
     lift_state = swing_net.lift_filters(state.lift_state, o_swing, params.swing, dt)
+    lift_state = rule6.fresh_lift(lift_state, r6_trigger, params.rule6)  # TOT step lifts
     qdot_swing = swing_net.swing_velocities(
         sensors.joint_angles,
         rule6.swing_target(r6_state, aep_target),

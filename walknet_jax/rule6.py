@@ -23,10 +23,12 @@ The reflex as implemented, per receiver leg k and ipsilateral anterior sender s:
   (forward or backward) and both leg units, low-pass with ``motivation.channel_tau``;
 * trigger at k's swing → stance transition when ``gain · Σ_s channel[s, k] · S[s, k] ≥ 0.5``;
 * the TOT step: for ``pulse_duration`` the reflex drives k's swing unit (+``drive``) and
-  inhibits its stance unit (−``drive``); the swing goes to ``x_touchdown − d · step_length``
-  with ``d = o_target_fw − o_target_bw`` (+1 forward: a back step; −1 backward: a forward step),
-  and Swing-net 1's lift crosstalk follows the step's direction. It ends at the next touchdown
-  (after the minimum swing time, as every swing).
+  inhibits its stance unit (−``drive``); the swing goes to the ground point
+  ``x_touchdown − d · step_length`` with ``d = o_target_fw − o_target_bw`` (+1 forward: a back
+  step; −1 backward: a forward step) — a point fixed to the substrate, so it moves in the body
+  frame as the body walks — Swing-net 2/3's lift filters restart (``fresh_lift``) and Swing-net
+  1's lift crosstalk follows the step's direction, so the foot is lifted. It ends at the next
+  touchdown (after the minimum swing time, as every swing).
 
 The rule has its own Params (``types.Rule6Params``) and state (``types.Rule6State``); it does
 not change ``types.N_RULES``. ``gain = 0`` (the presets' default) switches it off exactly.
@@ -48,9 +50,10 @@ TRIGGER_LEVEL = 0.5
 def default_params(gain: float = 0.0) -> dict:
     """Rule-6 constants (keyword dict of ``Rule6Params``); the seed gives no numbers.
 
-    Hector scale (×20): a 0.04 m radius is 2 mm around the insect's tarsus; the 0.08 m step is
-    about a quarter of the 0.3 m stance (a "short back step"), long enough to leave the radius
-    even though the sender's foot moves back by ``v · T_swing`` (0.03 m at 0.3 m/s) meanwhile.
+    Hector scale (×20): a 0.04 m radius is 2 mm around the insect's tarsus; the 0.10 m step
+    (a third of the 0.3 m stance, a "short back step") exceeds the radius' diameter, so a foot
+    that landed anywhere on the tarsus can leave it; the TOT swing lifts the foot with 0.3 of
+    a normal swing's lift (Swing-net 2: ≈ 0.015 m instead of 0.13 m) and lasts ≈ 0.2 s.
 
     Args:
         gain: 0 = rule off (presets), 1 = on (scenario ``rule6``).
@@ -59,7 +62,8 @@ def default_params(gain: float = 0.0) -> dict:
         gain=np.array(gain),
         edges=legs.IPSI_ANT_TO_POST.copy(),
         radius=np.array(0.04),
-        step_length=np.array(0.08),
+        step_length=np.array(0.10),
+        lift_scale=np.array(0.3),
         drive=np.array(5.0),
         pulse_duration=np.array(0.05),
         stimulus=np.zeros(6),
@@ -135,6 +139,7 @@ def update(
     channel_in: jnp.ndarray,
     channel_tau: jnp.ndarray,
     foot_x: jnp.ndarray,
+    body_speed: jnp.ndarray,
     o_target_fw: jnp.ndarray,
     o_target_bw: jnp.ndarray,
     cfg: Config,
@@ -149,6 +154,7 @@ def update(
         channel_in: (6, 6) channel-unit inputs (``channel_inputs``).
         channel_tau: () channel time constant, s.
         foot_x: (6,) foot x, body frame, m (the touchdown position of a triggering leg).
+        body_speed: () forward body velocity, m/s (the step target is fixed to the ground).
         o_target_fw, o_target_bw: (6,) Target-net motivation outputs of each leg.
         cfg: static configuration.
 
@@ -164,8 +170,12 @@ def update(
     trigger = ended * (1.0 - state.active) * gates.above(felt - TRIGGER_LEVEL, cfg, 0.1)
     # Lower level of the step generator: the step goes against the walking direction that the
     # leg's Target-net units signal (target_fw vs target_bw, mutual inhibition; Fig. 4 dotted).
+    # The target is a point on the ground: it moves back in the body frame as the body walks,
+    # so the step leads the foot ``step_length`` away relative to the substrate (and to the
+    # anterior leg's tarsus on it), not only relative to the body.
     d = o_target_fw - o_target_bw
-    target = jnp.where(trigger > 0.5, foot_x - d * r6.step_length, state.target)
+    moved = state.target - body_speed * dt
+    target = jnp.where(trigger > 0.5, foot_x - d * r6.step_length, moved)
     running = (1.0 - ended) * jnp.maximum(swinging, (state.timer < r6.pulse_duration) * 1.0)
     active = jnp.maximum(trigger, state.active * running)
     timer = jnp.where(trigger > 0.5, 0.0, state.timer + dt)
@@ -180,3 +190,15 @@ def swing_target(state: Rule6State, aep_target: jnp.ndarray) -> jnp.ndarray:
 def swing_direction(state: Rule6State, direction: jnp.ndarray) -> jnp.ndarray:
     """(6,) direction of each leg's swing: reversed during a TOT step (Swing-net 1 crosstalk)."""
     return direction * (1.0 - 2.0 * state.active)
+
+
+def fresh_lift(lift_state: jnp.ndarray, trigger: jnp.ndarray, r6: Rule6Params) -> jnp.ndarray:
+    """(6, 2) Swing-net 2/3 lift filters, restarted for legs whose TOT step is elicited now.
+
+    The TOT step follows a swing immediately; without a restart the filters of the swing that
+    just ended are still charged and their difference (the lift bump) stays 0, so the "brief
+    swing" would drag the foot over the ground. Both filters restart at ``1 − lift_scale``, so
+    the bump ``fast − slow`` is ``lift_scale`` times that of a swing from rest.
+    """
+    restart = jnp.broadcast_to(1.0 - r6.lift_scale, lift_state.shape)
+    return jnp.where(trigger[:, None] > 0.5, restart, lift_state)

@@ -235,7 +235,9 @@ class Rule6Params(PyTreeNode):
             anterior → posterior: L1→L2, L2→L3, R1→R2, R2→R3), dimensionless.
         radius: () the receiver's foot within this horizontal distance of the sender's foot at
             the end of its swing treads on the sender's tarsus, m.
-        step_length: () length of the short step away (opposite to the walking direction), m.
+        step_length: () length of the short step away (opposite to the walking direction),
+            relative to the ground, m.
+        lift_scale: () lift of the TOT step relative to a swing from rest (Swing-net 2/3).
         drive: () strength of the TOT pulse into the receiver's swing (+) and stance (−) units.
         pulse_duration: () length of that pulse, s.
         stimulus: (6,) external tactile stimulus on each leg's tarsus (an experimenter's
@@ -247,6 +249,7 @@ class Rule6Params(PyTreeNode):
     edges: Array
     radius: Array
     step_length: Array
+    lift_scale: Array
     drive: Array
     pulse_duration: Array
     stimulus: Array
