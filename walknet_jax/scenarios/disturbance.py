@@ -150,20 +150,45 @@ def _specs(reference, dt, disturbed, sizes):
     return specs, [jnp.asarray(np.stack(a), jnp.float32) for a in zip(*arrays)]
 
 
+def effect(rec, ref, i: int, spec) -> dict:
+    """What disturbance ``i`` did: the foot-x offset from the reference at its end (m; pushes
+    along x) and the duration of the disturbed leg's swing that contains its start (s)."""
+    _, leg, _, t_on, t_off = spec
+    k = int(np.searchsorted(np.asarray(ref.time), t_off - 1e-6))
+    sw = np.asarray(rec.swinging[i, :, leg]) > 0.5
+    j = int(np.searchsorted(np.asarray(ref.time), t_on - 1e-6))
+    a, b = j, j
+    while a > 0 and sw[a - 1]:
+        a -= 1
+    while b < sw.size and sw[b]:
+        b += 1
+    return {
+        "foot_x_offset_m": float(rec.foot_x[i, k, leg] - ref.foot_x[k, leg]),
+        "swing_at_start_s": float((b - a) * (ref.time[1] - ref.time[0])) if sw[j] else 0.0,
+    }
+
+
 def run_velocity(velocity: float, disturbed, sizes, cfg: Config):
-    """Every disturbance of ``disturbed`` legs at one velocity: (specs, swing records,
-    recovery results, reference record, fell flags)."""
+    """Every disturbance of ``disturbed`` legs at one velocity.
+
+    Returns:
+        (specs, (B, T, 6) swing records, recovery results, effects (:func:`effect`), (B,) fell
+        flags, reference stance duration of each disturbed leg (s)).
+    """
     dt = cfg.ctrl_dt
     params = presets.get_preset("tuned", velocity=velocity)
     ref = jax.device_get(rollout.rollout(params, cfg, jax.random.key(0)))
     reference = np.asarray(ref.swinging)
     specs, batch = _specs(reference, dt, disturbed, sizes)
     rec = jax.device_get(run_batch(params, cfg, *batch))
-    results = []
-    for i, (_, leg, _, _, t_off) in enumerate(specs):
+    results, effects = [], []
+    for i, spec in enumerate(specs):
+        leg, t_off = spec[1], spec[4]
         results.append(pattern.steps_to_recovery(rec.swinging[i], reference, dt, leg, t_off))
+        effects.append(effect(rec, ref, i, spec))
     fell = np.asarray(rec.fell).any(axis=1)
-    return specs, np.asarray(rec.swinging), results, reference, fell
+    stance = {leg: disturbance_times(reference, dt, leg)[2] for leg in disturbed}
+    return specs, np.asarray(rec.swinging), results, effects, fell, stance
 
 
 @scenario(
@@ -181,11 +206,12 @@ def run(out: Path, quick: bool) -> ScenarioResult:
     out = Path(out)
     rows, figures = [], []
     for v in velocities:
-        specs, sw, results, _, fell = run_velocity(v, disturbed, sizes, cfg)
-        for spec, r, f in zip(specs, results, fell):
+        specs, sw, results, effects, fell, stance = run_velocity(v, disturbed, sizes, cfg)
+        for spec, r, e, f in zip(specs, results, effects, fell):
             kind, leg, size, t_on, t_off = spec
             rows.append(
-                {
+                e
+                | {
                     "velocity_mps": v,
                     "leg": legs.LEG_NAMES[leg],
                     "kind": kind,
@@ -197,6 +223,7 @@ def run(out: Path, quick: bool) -> ScenarioResult:
                     "deviation_step1_cycles": float(r["deviation"][0]),
                     "reference_period_s": r["ref_period_s"],
                     "reference_stable": r["ref_stable"],
+                    "reference_stance_s": stance[leg],
                     "fell": bool(f),
                 }
             )

@@ -1,0 +1,71 @@
+"""Scenario ``disturbance`` (issue 8 scenario 4): stance pushes and a held swing, recovery ≤ 3 steps.
+
+Quick version: leg L2 of ``tuned`` at 0.5 m/s, 8 cm pushes forward / backward / inward / outward
+for 0.1 s in mid-stance, and its swing held for 1.5 × the stance duration (seed Sect. 4.3).
+"""
+
+import numpy as np
+import pytest
+
+from walknet_jax import scenarios
+from walknet_jax.scenarios import disturbance, pattern
+
+
+@pytest.fixture(scope="module")
+def result(tmp_path_factory):
+    return scenarios.run("disturbance", tmp_path_factory.mktemp("disturbance"), quick=True)
+
+
+def _row(result, kind):
+    return next(r for r in result.metrics["runs"] if r["kind"] == kind)
+
+
+def test_every_disturbance_recovers_within_three_steps(result):
+    rows = result.metrics["runs"]
+    assert len(rows) == len(disturbance.KINDS)
+    for r in rows:
+        assert r["reference_stable"], "the undisturbed run must walk in a periodic pattern"
+        assert r["steps_checked"] >= pattern.N_FINAL + 3  # enough steps after it to judge
+        assert r["steps_to_recovery"] is not None and r["steps_to_recovery"] <= 3, r
+        assert not r["fell"]
+    assert result.metrics["worst_steps_to_recovery"] <= disturbance.MAX_STEPS
+    assert result.passed
+
+
+def test_pushes_move_the_foot_and_the_hold_outlasts_a_stance(result):
+    size = disturbance.PUSH_M[-1]
+    assert _row(result, "forward")["foot_x_offset_m"] == pytest.approx(size, abs=0.01)
+    assert _row(result, "backward")["foot_x_offset_m"] == pytest.approx(-size, abs=0.01)
+    for kind in ("inward", "outward"):  # sideways pushes leave x alone
+        assert abs(_row(result, kind)["foot_x_offset_m"]) < 0.01
+    hold = _row(result, "swing hold")
+    assert hold["duration_s"] > hold["reference_stance_s"]
+    assert hold["swing_at_start_s"] > hold["duration_s"]  # the swing lasted the whole hold
+
+
+def test_a_large_push_disturbs_the_pattern_measurably(result):
+    # The forward push delays L2's lift-off: its first step after the push deviates from the
+    # undisturbed pattern by more than the tolerance, and the pattern then comes back.
+    fwd = _row(result, "forward")
+    assert fwd["deviation_step1_cycles"] > pattern.PHASE_TOL
+    assert fwd["steps_to_recovery"] >= 2
+
+
+def test_figure_written(result):
+    (path,) = result.figures
+    assert path.exists() and 10_000 < path.stat().st_size < 300_000
+
+
+def test_recovery_count_on_a_synthetic_record():
+    # Regular tripod-like record (period 1 s), a phase jump of L1 for two cycles from 10 s on.
+    dt, t = 0.01, np.arange(0, 30, 0.01)
+    phases = np.array([0.0, 0.5, 0.0, 0.5, 0.0, 0.5])
+    ref = (np.mod(t[:, None] - phases[None, :], 1.0) < 0.25).astype(float)
+    shift = np.where((t >= 10) & (t < 12), 0.3, 0.0)
+    dist = ref.copy()
+    dist[:, 0] = (np.mod(t - shift, 1.0) < 0.25).astype(float)
+    r = pattern.steps_to_recovery(dist, ref, dt, 1, 9.0)
+    assert r["ref_stable"]
+    # L2's steps from 9.5 s and 10.5 s see L1 at phase 0.8; from 11.5 s on it is back at 0.5.
+    assert r["steps"] == 3
+    assert r["deviation"][:2] == pytest.approx([0.3, 0.3], abs=0.011)
