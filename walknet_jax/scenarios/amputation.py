@@ -174,6 +174,7 @@ def run(out: Path, quick: bool) -> ScenarioResult:
     matrix = res[res["kind"] == "matrix"]
     walk = matrix.groupby(["amputated", "velocity"], sort=False)["walks"].mean().unstack()
     walk.to_csv(out / "walk_matrix.csv")
+    res.to_csv(out / "runs.csv", index=False)
     mpath = out / "amputation_matrix.png"
     plots.amputation_matrix(
         walk, path=mpath, title="Walking after amputation (tuned, kinematic body)"
@@ -202,6 +203,8 @@ def run(out: Path, quick: bool) -> ScenarioResult:
         "duration_s": size["duration"],
         "masks": len(legs.all_masks(2)),
         "fraction_runs_walk": float(matrix["walks"].mean()),
+        "runs_fell": int(matrix["fell"].sum()),
+        "runs_too_slow": int((~matrix["fell"] & ~matrix["walks"]).sum()),
         "masks_not_always_walking": sorted(
             {m or "intact" for m in matrix.loc[~matrix["walks"], "amputated"]}
         ),

@@ -185,7 +185,9 @@ def run_velocity(velocity: float, disturbed, sizes, cfg: Config):
     for i, spec in enumerate(specs):
         leg, t_off = spec[1], spec[4]
         results.append(pattern.steps_to_recovery(rec.swinging[i], reference, dt, leg, t_off))
-        effects.append(effect(rec, ref, i, spec))
+        # Secondary: steps until *a* stable pattern (perhaps another than the reference's).
+        conv = pattern.steps_to_convergence(rec.swinging[i], dt, leg, t_min=t_off)
+        effects.append(effect(rec, ref, i, spec) | {"steps_to_any_stable": conv["steps"]})
     fell = np.asarray(rec.fell).any(axis=1)
     stance = {leg: disturbance_times(reference, dt, leg)[2] for leg in disturbed}
     return specs, np.asarray(rec.swinging), results, effects, fell, stance
@@ -241,6 +243,17 @@ def run(out: Path, quick: bool) -> ScenarioResult:
         "push_s": PUSH_S,
         "hold_factor_of_stance": HOLD_FACTOR,
         "worst_steps_to_recovery": worst,
+        "fraction_recovered_within_3_steps": float(
+            np.mean([s is not None and s <= MAX_STEPS for s in steps])
+        ),
+        "fraction_any_stable_within_3_steps": float(
+            np.mean(
+                [
+                    r["steps_to_any_stable"] is not None and r["steps_to_any_stable"] <= MAX_STEPS
+                    for r in rows
+                ]
+            )
+        ),
         "mean_steps_to_recovery": float(np.mean([s if s is not None else 99 for s in steps])),
         "n_disturbances": len(rows),
         "runs": rows,

@@ -123,8 +123,8 @@ def first_matching_step(ok: np.ndarray) -> int | None:
     return int(bad[-1] + 2) if bad.size else 1
 
 
-def steps_to_convergence(swinging, dt, ref, *, leg_mask=None):
-    """Steps of leg ``ref`` (from t = 0) until the walk settles into its final pattern.
+def steps_to_convergence(swinging, dt, ref, *, leg_mask=None, t_min=0.0):
+    """Steps of leg ``ref`` (from ``t_min`` s on) until the walk settles into its final pattern.
 
     Returns:
         dict with ``steps`` (1-based step from which every step matches the final pattern; None
@@ -132,8 +132,9 @@ def steps_to_convergence(swinging, dt, ref, *, leg_mask=None):
         ``stable`` (bool), ``n_steps``, ``final_phases`` (6,), ``final_period_s``.
     """
     mask = np.ones(6) if leg_mask is None else np.asarray(leg_mask, float)
-    centre = rough_pattern(swinging, dt, ref, leg_mask=mask, last=N_FINAL)
-    _, periods, phases = step_patterns(swinging, dt, ref, centre, leg_mask=mask)
+    centre = rough_pattern(swinging, dt, ref, leg_mask=mask, last=N_FINAL, t_min=t_min)
+    kw = {"leg_mask": mask, "t_min": t_min}
+    _, periods, phases = step_patterns(swinging, dt, ref, centre, **kw)
     out = {"steps": None, "stable": False, "n_steps": int(periods.size)}
     out |= {"final_phases": np.full(6, np.nan), "final_period_s": np.nan}
     if periods.size < N_FINAL + 1:

@@ -145,6 +145,7 @@ def run(out: Path, quick: bool) -> ScenarioResult:
     rec, phase, swing = jax.device_get(run_batch(params, cfg, keys))
     res = analyse(np.asarray(rec.swinging), dt, velocity)
     within = (res["steps"] >= 1) & (res["steps"] <= MAX_STEPS)
+    within10 = (res["steps"] >= 1) & (res["steps"] <= 2 * MAX_STEPS)
     fell = np.asarray(rec.fell).any(axis=1)
     # Default start at every velocity: is there a stable pattern at all?
     check = (*CHECK_VELOCITIES, *VELOCITIES)
@@ -162,6 +163,7 @@ def run(out: Path, quick: bool) -> ScenarioResult:
         per_v[f"{v}"] = {
             "runs": int(sel.sum()),
             "fraction_within_5_steps": float(within[sel].mean()),
+            "fraction_within_10_steps": float(within10[sel].mean()),
             "fraction_stable_by_end": float(res["stable"][sel].mean()),
             "median_steps": float(
                 np.median(np.where(res["steps"][sel] < 0, 99, res["steps"][sel]))
@@ -174,6 +176,7 @@ def run(out: Path, quick: bool) -> ScenarioResult:
         "duration_s": DURATION,
         "velocities_mps": list(VELOCITIES),
         "fraction_within_5_steps": fraction,
+        "fraction_within_10_steps": float(within10.mean()),
         "fraction_stable_by_end": float(res["stable"].mean()),
         "fraction_fell": float(fell.mean()),
         "mean_legs_starting_in_swing": float(np.mean(np.sum(swing, axis=1))),

@@ -1,0 +1,65 @@
+"""Scenario ``amputation`` (issue 8 scenario 6): ≤ 2 legs removed and the middle-leg influence.
+
+Quick version: the 22 masks of ``legs.all_masks(2)`` at 0.3 and 0.6 m/s (one start posture, 20
+s) and the L2 / R2 amputees with and without the middle-leg influence (``rules.gain[5]``).
+"""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from walknet_jax import presets, rollout, scenarios
+from walknet_jax.scenarios import amputation
+from walknet_jax.types import Config
+
+
+@pytest.fixture(scope="module")
+def result(tmp_path_factory):
+    return scenarios.run("amputation", tmp_path_factory.mktemp("amputation"), quick=True)
+
+
+def test_front_and_hind_alternate_with_the_middle_leg_influence(result):
+    # Seed Sect. 4.2: after middle-leg loss, front and hind legs of that side alternate.
+    m = result.metrics
+    assert m["with_influence_max_phase_error_cycles"] <= amputation.PHASE_TOL
+    assert m["with_influence_fraction_in_tolerance"] == 1.0
+    assert m["with_influence_all_walk"]
+    assert m["side_unsupported_with"] == 0.0  # one leg of the side is always down
+
+
+def test_without_it_the_phase_is_not_held_and_the_side_loses_support(result):
+    m = result.metrics
+    assert m["without_influence_fraction_in_tolerance"] <= 0.5
+    assert m["without_influence_max_phase_error_cycles"] > 0.25
+    # At 0.6 m/s front and hind legs of the amputated side swing together part of the time.
+    assert m["per_velocity"]["0.6"]["side_unsupported_without"] > 0.05
+    assert m["side_unsupported_without"] > m["side_unsupported_with"]
+
+
+def test_every_mask_with_up_to_two_legs_removed_walks_in_most_runs(result):
+    # Seed Sect. 4.2: the rules suffice "for most configurations"; measured 0.95 of all runs in
+    # the full version (a few two-leg losses at high speed fail, see results/scenarios/).
+    m = result.metrics
+    assert m["masks"] == 22
+    assert m["fraction_runs_walk"] >= 0.9
+    assert m["runs_fell"] + m["runs_too_slow"] == round((1 - m["fraction_runs_walk"]) * 44)
+
+
+def test_middle_leg_influence_leaves_intact_animals_unchanged():
+    # The channel is gated by the missing middle leg: gain 0 or 1 gives the same intact walk.
+    cfg = Config(duration=4.0)
+    base = presets.get_preset("tuned", velocity=0.6)
+    p = rollout.batch_params(base, 2)
+    gain = jnp.stack([base.rules.gain, base.rules.gain.at[amputation.MIDDLE_GAIN].set(0.0)])
+    p = p.replace(rules=p.rules.replace(gain=gain))
+    rec = jax.device_get(rollout.rollout_batch(p, cfg, jax.random.split(jax.random.key(0), 2)))
+    assert np.array_equal(rec.swinging[0], rec.swinging[1])
+    assert np.array_equal(rec.foot_x[0], rec.foot_x[1])
+    assert rec.swinging[0].sum() > 0  # it walked
+
+
+def test_figures_written(result):
+    assert len(result.figures) == 2
+    for path in result.figures:
+        assert path.exists() and 10_000 < path.stat().st_size < 300_000

@@ -1,0 +1,66 @@
+"""Scenario ``random-start`` (issue 8 scenario 5): convergence from random leg configurations.
+
+Quick version: 64 random starts of ``tuned`` (16 at each of 0.4, 0.5, 0.6, 0.75 m/s), 30 s each.
+The issue's target (≥ 99 % stable within 5 steps) is not met by ``tuned``: the contralateral
+coupling pulls the two sides into their final phase relation only over several more steps (the
+full 1,000-run version is in ``results/scenarios/random-start``); that target is a strict xfail.
+"""
+
+import numpy as np
+import pytest
+
+from walknet_jax import scenarios
+from walknet_jax.scenarios import pattern, random_start
+
+
+@pytest.fixture(scope="module")
+def result(tmp_path_factory):
+    return scenarios.run("random-start", tmp_path_factory.mktemp("random_start"), quick=True)
+
+
+def test_starts_are_random_postures_and_swing_states(result):
+    m = result.metrics
+    assert m["runs"] == random_start.N_QUICK
+    lo, hi = m["start_phase_range"]
+    assert lo < 0.0 and hi > 1.0  # feet beyond AEP and PEP
+    assert lo >= -random_start.PHASE_BEYOND and hi <= 1.0 + random_start.PHASE_BEYOND
+    # 6 legs × P_SWING = 1.5 legs start in swing on average (binomial sd over 64 runs ≈ 0.13).
+    assert m["mean_legs_starting_in_swing"] == pytest.approx(6 * random_start.P_SWING, abs=0.4)
+
+
+def test_every_random_start_converges_to_a_stable_pattern(result):
+    # Seed Sect. 4: "converging to a stable walking pattern when starting from arbitrary leg
+    # configurations" — every run ends in a repeating pattern and none falls.
+    assert result.metrics["fraction_stable_by_end"] >= 0.99
+    assert result.metrics["fraction_fell"] == 0.0
+    for v in random_start.VELOCITIES:
+        assert result.metrics["default_start_stable"][f"{v}"]
+
+
+def test_most_random_starts_converge_within_five_steps(result):
+    # Measured: 0.70 of the 64 quick runs (0.674 of the full 1,000; median 4 steps).
+    assert result.metrics["fraction_within_5_steps"] >= 0.5
+
+
+@pytest.mark.xfail(strict=True, reason="tuned: ~70 % (not 99 %) stable within 5 steps")
+def test_ninety_nine_percent_within_five_steps(result):
+    assert result.metrics["fraction_within_5_steps"] >= random_start.MIN_FRACTION
+    assert result.passed
+
+
+def test_histogram_written(result):
+    (path,) = result.figures
+    assert path.exists() and 10_000 < path.stat().st_size < 300_000
+
+
+def test_convergence_count_on_a_synthetic_record():
+    # L1 reference; R1 starts in phase with L1 and reaches antiphase after 3 steps (period 1 s).
+    dt, t = 0.01, np.arange(0, 20, 0.01)
+    phases = np.array([0.0, 0.5, 0.0, 0.5, 0.0, 0.5])
+    sw = (np.mod(t[:, None] - phases[None, :], 1.0) < 0.25).astype(float)
+    drift = np.clip(t - 0.5, 0.0, 3.0) / 3.0 * 0.5  # R1's phase goes 0 → 0.5 over 0.5–3.5 s
+    sw[:, 3] = (np.mod(t - drift, 1.0) < 0.25).astype(float)
+    r = pattern.steps_to_convergence(sw, dt, 0)
+    assert r["stable"]
+    assert r["final_phases"][3] == pytest.approx(0.5, abs=0.02)
+    assert 3 <= r["steps"] <= 4
