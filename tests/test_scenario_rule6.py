@@ -118,6 +118,10 @@ def test_no_trigger_without_swing_end_gain_or_after_a_tot_step(r6):
     running = state.replace(active=jnp.zeros(6).at[1].set(1.0), timer=jnp.full(6, 0.2))
     new, trig = _update(r6, running, stim=stim, **ended)  # the TOT step itself ends here
     assert float(trig[1]) == 0.0 and float(new.active[1]) == 0.0
+    # A TOT step still in the air after max_duration (0.5 s) gives up.
+    stuck = state.replace(active=jnp.zeros(6).at[1].set(1.0), timer=jnp.full(6, 0.6))
+    swing = jnp.zeros(6).at[1].set(1.0)
+    assert float(_update(r6, stuck, was=swing, now=swing, stim=stim)[0].active[1]) == 0.0
     # L3 on L2's tarsus is an edge too; L1 "on" L2's tarsus (posterior sender) is not.
     assert float(r6.edges[1, 2]) == 1.0 and float(r6.edges[1, 0]) == 0.0
 

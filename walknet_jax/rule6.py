@@ -28,7 +28,9 @@ The reflex as implemented, per receiver leg k and ipsilateral anterior sender s:
   step; −1 backward: a forward step) — a point fixed to the substrate, so it moves in the body
   frame as the body walks — Swing-net 2/3's lift filters restart (``fresh_lift``) and Swing-net
   1's lift crosstalk follows the step's direction, so the foot is lifted. It ends at the next
-  touchdown (after the minimum swing time, as every swing).
+  touchdown (after the minimum swing time, as every swing). A TOT step not down after
+  ``max_duration`` (e.g. Swing-net 1 at high speed: its α-crosstalk lift holds the foot up while
+  it chases the receding ground point) gives up and the swing goes on to the normal target.
 
 The rule has its own Params (``types.Rule6Params``) and state (``types.Rule6State``); it does
 not change ``types.N_RULES``. ``gain = 0`` (the presets' default) switches it off exactly.
@@ -66,6 +68,7 @@ def default_params(gain: float = 0.0) -> dict:
         lift_scale=np.array(0.3),
         drive=np.array(5.0),
         pulse_duration=np.array(0.05),
+        max_duration=np.array(0.5),
         stimulus=np.zeros(6),
         stimulus_window=np.array([0.0, 0.0]),
     )
@@ -177,6 +180,7 @@ def update(
     moved = state.target - body_speed * dt
     target = jnp.where(trigger > 0.5, foot_x - d * r6.step_length, moved)
     running = (1.0 - ended) * jnp.maximum(swinging, (state.timer < r6.pulse_duration) * 1.0)
+    running = running * (state.timer < r6.max_duration)  # give up: on to the normal target
     active = jnp.maximum(trigger, state.active * running)
     timer = jnp.where(trigger > 0.5, 0.0, state.timer + dt)
     return Rule6State(channel=channel, active=active, target=target, timer=timer), trigger

@@ -240,6 +240,8 @@ class Rule6Params(PyTreeNode):
         lift_scale: () lift of the TOT step relative to a swing from rest (Swing-net 2/3).
         drive: () strength of the TOT pulse into the receiver's swing (+) and stance (−) units.
         pulse_duration: () length of that pulse, s.
+        max_duration: () a TOT step still in the air after this long gives up: the swing goes
+            on to the normal swing target (a guard against unreachable targets), s.
         stimulus: (6,) external tactile stimulus on each leg's tarsus (an experimenter's
             brush, Schmitz and Hassfeld 1989), 0..1.
         stimulus_window: (2,) start and end of the external stimulus, s.
@@ -252,6 +254,7 @@ class Rule6Params(PyTreeNode):
     lift_scale: Array
     drive: Array
     pulse_duration: Array
+    max_duration: Array
     stimulus: Array
     stimulus_window: Array
 
