@@ -69,7 +69,8 @@ def swing_velocities(
         aep_target_x: (6,) swing target x, m.
         o_swing: (6,) swing unit outputs (drive the lift elements of nets 2 and 3).
         lift_state: (6, 2) low-pass states of o_swing (fast, slow).
-        direction: () +1 forward, −1 backward (protraction sign for Swing-net 1's crosstalk).
+        direction: () or (6,) +1 forward, −1 backward (protraction sign for Swing-net 1's
+            crosstalk; per leg during a rule-6 TOT step, which swings against the walk).
         swing: Swing-net parameters.
         body_height: () desired body height, m.
         cfg: ``cfg.swing_net`` selects the net.
