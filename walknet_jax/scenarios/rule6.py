@@ -42,7 +42,7 @@ import jax.numpy as jnp
 import numpy as np
 from matplotlib.figure import Figure
 
-from walknet_jax import controller, legs, presets
+from walknet_jax import controller, gait, legs, presets
 from walknet_jax.bodies import get_body
 from walknet_jax.scenarios import ScenarioResult, scenario
 from walknet_jax.types import Config
@@ -306,6 +306,46 @@ def passed(m: dict) -> bool:
     )
 
 
+#: Velocities (m/s) and duration (s) of the check whether rule 6 changes `tuned`'s continuum.
+CONTINUUM_VELOCITIES, CONTINUUM_DURATION = (0.15, 0.3, 0.45, 0.6, 0.75), 20.0
+
+
+def continuum_effect() -> dict:
+    """Rule 6 on vs off in ``tuned`` as the presets walk (Swing-net 1, no provocation).
+
+    Why the presets keep ``rule6.gain = 0``: with the rule on, TOT steps occur unprovoked (hind
+    legs land within the radius of the middle feet, and at high speed middle legs on the front
+    feet) and the gait changes. Returns per velocity the TOT steps, the regular touchdowns, and
+    TCS / mean period with the rule off and on (``gait.summarize``, its default transient).
+    """
+    base = presets.get_preset("tuned")
+    runs = [
+        base.replace(velocity=jnp.float32(v), rule6=base.rule6.replace(gain=jnp.float32(g)))
+        for g in (0.0, 1.0)
+        for v in CONTINUUM_VELOCITIES
+    ]
+    batched = jax.tree_util.tree_map(lambda *x: jnp.stack(x), *runs)
+    cfg = Config(duration=CONTINUUM_DURATION)
+    traces = trace(batched, cfg)
+    n, radius = len(CONTINUUM_VELOCITIES), float(base.rule6.radius)
+    out = {}
+    for i, v in enumerate(CONTINUUM_VELOCITIES):
+        off, on = _rec(traces, i), _rec(traces, n + i)
+        evs = [e for k, s_ in PAIRS for e in tot_events(on, k, s_, radius, cfg.ctrl_dt)]
+        s_off = gait.summarize(off["swinging"], cfg.ctrl_dt, body_x=off["body_x"])
+        s_on = gait.summarize(on["swinging"], cfg.ctrl_dt, body_x=on["body_x"])
+        out[f"{v:.2f}"] = {
+            "tot_steps": int(sum(e["tot"] for e in evs)),
+            "touchdowns": len(evs),
+            "identical_to_off": bool(np.array_equal(off["swinging"], on["swinging"])),
+            "tcs_off": float(s_off["tcs"]),
+            "tcs_on": float(s_on["tcs"]),
+            "period_off_s": float(s_off["period_s"]),
+            "period_on_s": float(s_on["period_s"]),
+        }
+    return out
+
+
 @scenario(
     "rule6",
     "Rule 6 (treading-on-tarsus): a middle leg landing on the front tarsus steps back; "
@@ -316,6 +356,8 @@ def run(out: Path, quick: bool) -> ScenarioResult:
     params, _ = scenario_params()
     traces = trace(params, cfg)
     m = measure(traces, params, cfg.ctrl_dt)
+    if not quick:  # informative: why the presets keep rule 6 off
+        m["tuned_rule6_on_vs_off"] = continuum_effect()
     fig = figure(traces, m["radius_m"], Path(out) / "rule6_foot_x.png")
     claim = (
         "Seed Sect. 4.2: a middle leg ending its swing on the front leg's tarsus makes a short "
