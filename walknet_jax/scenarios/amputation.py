@@ -39,7 +39,8 @@ PHASE_TARGET, PHASE_TOL = 0.5, 0.1  # cycles: front lift-off in the hind leg's c
 MIDDLE_GAIN = 5  # index of the middle-leg influence in params.rules.gain (types.RULE_NAMES)
 FULL = {"velocities": (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.75), "seeds": 4, "duration": 30.0}
 QUICK = {"velocities": (0.3, 0.6), "seeds": 1, "duration": 20.0}
-FIGURE_VELOCITY = 0.6  # m/s: footfall diagrams of the L2 amputee with vs without the influence
+#: m/s: footfall diagrams of the L2 amputee with vs without the influence (quick: its fastest).
+FIGURE_VELOCITY = 0.75
 
 
 def _runs(velocities, n_seeds):

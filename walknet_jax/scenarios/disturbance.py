@@ -39,7 +39,7 @@ from walknet_jax import gait, kinematics, legs, plots, presets, rollout
 from walknet_jax.scenarios import ScenarioResult, pattern, scenario
 from walknet_jax.types import Config
 
-VELOCITY = 0.5  # m/s: figure velocity; `tuned` walks in a periodic pattern there
+VELOCITY = 0.5  # m/s: quick version; `tuned` walks in a periodic pattern there
 FULL_VELOCITIES = (0.4, 0.5, 0.75)  # m/s: all periodic for `tuned` (0.2-0.3 m/s are not)
 T_DISTURB = 12.0  # s: the disturbance starts at the first suitable moment after this
 PUSH_M = (0.04, 0.08)  # m: foot displacements of a push ("a few cm"; the largest in quick)
@@ -229,9 +229,10 @@ def run(out: Path, quick: bool) -> ScenarioResult:
                     "fell": bool(f),
                 }
             )
-        if v == VELOCITY:  # figure: leg L2, largest push of each kind, and the hold
-            pick = [i for i, s in enumerate(specs) if s[1] == 1 and s[2] in (0.0, sizes[-1])]
-            path = out / "disturbance_footfall.png"
+        # Figure per velocity: leg L2, the largest push of each kind, and the hold.
+        pick = [i for i, s in enumerate(specs) if s[1] == 1 and s[2] in (0.0, sizes[-1])]
+        if pick:
+            path = out / f"disturbance_footfall_{v}mps.png"
             figure(sw[pick], dt, [specs[i] for i in pick], [results[i] for i in pick], v, path)
             figures.append(path)
     steps = [r["steps_to_recovery"] for r in rows]
