@@ -141,10 +141,22 @@ def generate(timestep: float = TIMESTEP) -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default=str(ROOT / "walknet_jax" / "models" / "hexapod.xml"))
+    parser.add_argument(
+        "--terrain",
+        default="",
+        help="write a terrain variant instead (walknet_jax.terrain.parse), e.g. "
+        "'hole:0.7,0.9,-0.4,-0.2,0.08;bar:1.8,0.08'; the MJX body builds the same variant from "
+        "Config.terrain at load time, so no variant file is needed to run one",
+    )
     args = parser.parse_args()
     out = pathlib.Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(generate())
+    xml = generate()
+    if args.terrain:
+        from walknet_jax import terrain
+
+        xml = terrain.with_terrain(xml, terrain.parse(args.terrain))
+    out.write_text(xml)
     print(f"wrote {out}")
 
 

@@ -4,6 +4,8 @@ A terrain is a static spec ``(kind, *numbers)`` in ``Config.terrain`` (hashable;
 recompiles), or a tuple of such features (a course). ``model_xml(spec)`` returns the generated model ``models/hexapod.xml`` (written by
 ``models/generate_hexapod.py``) with the terrain built in, so robot, servos and solver are
 exactly those of the flat-ground model; the default model and its tests are untouched.
+``python models/generate_hexapod.py --terrain 'bar:0.9,0.08' --out FILE`` writes the same variant
+(``parse`` reads that text form) for viewing.
 
 * ``("hole", x0, x1, y0, y1, depth)``: a rectangular pit ``x0 < x < x1``, ``y0 < y < y1``
   (world frame, m) of the given depth. The walking surface (top at z = 0, where the flat floor
@@ -82,16 +84,30 @@ def features(spec: tuple) -> list[tuple]:
 
 
 def model_xml(spec: tuple) -> str:
-    """MJCF text of the hexapod model with terrain ``spec`` built in.
+    """MJCF text of the hexapod model ``models/hexapod.xml`` with terrain ``spec`` built in.
 
     Args:
         spec: a feature ``("hole", x0, x1, y0, y1, depth)`` or ``("bar", x, height, thickness)``,
             or a tuple of features (at most one hole; bars stand on the walking surface).
     """
-    xml = mjx_body.MODEL_PATH.read_text()
+    return with_terrain(mjx_body.MODEL_PATH.read_text(), spec)
+
+
+def parse(text: str) -> tuple:
+    """Terrain spec from text such as ``"hole:0.7,0.9,-0.4,-0.2,0.08;bar:1.8,0.08"``."""
+    feats = []
+    for part in filter(None, text.split(";")):
+        kind, _, numbers = part.partition(":")
+        args = [float(v) for v in numbers.split(",") if v]
+        feats.append({"hole": hole, "bar": bar}[kind.strip()](*args))
+    return feats[0] if len(feats) == 1 else tuple(feats)
+
+
+def with_terrain(xml: str, spec: tuple) -> str:
+    """``xml`` (the generated hexapod MJCF, with its plane floor) with terrain ``spec`` built in."""
     floor = _FLOOR.search(xml)
     if floor is None:
-        raise RuntimeError(f"no plane floor geom in {mjx_body.MODEL_PATH}")
+        raise RuntimeError("no plane floor geom in the model")
     ground, extra, bars = floor.group(0), [], 0
     for kind, *numbers in features(spec):
         if kind == "hole":
