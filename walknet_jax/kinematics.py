@@ -13,10 +13,12 @@ vmap them for batches.
 from __future__ import annotations
 
 import jax.numpy as jnp
+import numpy as np
 
-from walknet_jax import legs
+from walknet_jax import fastmath, legs
 
 _EPS = 1e-6
+_COS_MOUNT, _SIN_MOUNT = np.cos(legs.MOUNT_YAW), np.sin(legs.MOUNT_YAW)
 
 
 def forward_kinematics(joint_angles: jnp.ndarray) -> jnp.ndarray:
@@ -65,9 +67,12 @@ def inverse_kinematics(foot_positions: jnp.ndarray) -> tuple[jnp.ndarray, jnp.nd
     """
     c, f, t = legs.SEGMENT_LENGTHS
     rel = foot_positions - jnp.asarray(legs.COXA_POSITIONS)
-    heading = jnp.arctan2(rel[:, 1], rel[:, 0])
-    # α = SIDE·(MOUNT_YAW − heading), wrapped to (−π, π].
-    alpha = legs.SIDE * (jnp.remainder(legs.MOUNT_YAW - heading + jnp.pi, 2 * jnp.pi) - jnp.pi)
+    # α = SIDE·(MOUNT_YAW − heading) wrapped to (−π, π]: the angle of the foot direction
+    # rotated by −heading into the leg's mounting frame (no explicit wrap needed).
+    alpha = legs.SIDE * fastmath.atan2(
+        _SIN_MOUNT * rel[:, 0] - _COS_MOUNT * rel[:, 1],
+        _COS_MOUNT * rel[:, 0] + _SIN_MOUNT * rel[:, 1],
+    )
     radial = jnp.sqrt(rel[:, 0] ** 2 + rel[:, 1] ** 2 + _EPS**2) - c
     height = rel[:, 2]
     dist = jnp.sqrt(radial**2 + height**2 + _EPS**2)
@@ -76,8 +81,8 @@ def inverse_kinematics(foot_positions: jnp.ndarray) -> tuple[jnp.ndarray, jnp.nd
     reach_error = jnp.maximum(dist - hi, 0.0) + jnp.maximum(lo - dist, 0.0)
     cos_hip = (f**2 + dist_c**2 - t**2) / (2 * f * dist_c)
     cos_knee = (f**2 + t**2 - dist_c**2) / (2 * f * t)
-    beta = jnp.arctan2(height, radial) + jnp.arccos(jnp.clip(cos_hip, -1 + 1e-7, 1 - 1e-7))
-    knee = jnp.arccos(jnp.clip(cos_knee, -1 + 1e-7, 1 - 1e-7))  # interior femur–tibia angle
+    beta = fastmath.atan2(height, radial) + fastmath.arccos(jnp.clip(cos_hip, -1 + 1e-7, 1 - 1e-7))
+    knee = fastmath.arccos(jnp.clip(cos_knee, -1 + 1e-7, 1 - 1e-7))  # interior femur–tibia angle
     gamma = knee - jnp.pi / 2
     return jnp.stack([alpha, beta, gamma], axis=-1), reach_error
 
