@@ -80,24 +80,23 @@ def _contact(foot_z_world: jnp.ndarray, params: Params, cfg: Config) -> jnp.ndar
     return gates.above(CONTACT_TOLERANCE - foot_z_world, cfg, 0.01) * params.leg_mask
 
 
-def _solve3(m: jnp.ndarray, b: jnp.ndarray) -> jnp.ndarray:
-    """Solve a 3×3 system by the adjugate (cheaper than a batched LAPACK call per hexapod)."""
-    cof = jnp.cross(m[1], m[2]), jnp.cross(m[2], m[0]), jnp.cross(m[0], m[1])
-    adj = jnp.stack(cof, axis=1)  # columns are the cofactor rows: adj(m) = cofactorsᵀ
-    det = jnp.dot(m[0], cof[0])
-    return adj @ b / det
-
-
 def static_load(feet_xy: jnp.ndarray, contact: jnp.ndarray, weight: float) -> jnp.ndarray:
     """Minimum-norm foot normal forces balancing the weight at the origin, (6,) N.
 
     Solves Σf = W, Σf·x = 0, Σf·y = 0 over the feet in contact (least norm), clips negative
     forces and renormalises to the weight.
     """
-    a = jnp.stack([jnp.ones(6), feet_xy[:, 0], feet_xy[:, 1]]) * contact[None, :]
-    b = jnp.array([weight, 0.0, 0.0])
-    gram = a @ a.T + 1e-6 * jnp.eye(3)
-    force = jnp.maximum(a.T @ _solve3(gram, b), 0.0) * contact
+    # Rows of A = [1, x, y] · contact, kept as separate (6,) vectors and the 3×3 Gram matrix
+    # as sums (batched 3×6 dots are slow on CPU); the solve is by the adjugate.
+    c, cx, cy = contact, feet_xy[:, 0] * contact, feet_xy[:, 1] * contact
+    s00, s01, s02 = jnp.sum(c * c) + 1e-6, jnp.sum(c * cx), jnp.sum(c * cy)
+    s11, s12, s22 = jnp.sum(cx * cx) + 1e-6, jnp.sum(cx * cy), jnp.sum(cy * cy) + 1e-6
+    # Gram⁻¹ b with b = (W, 0, 0) is W · (first column of adj(Gram)) / det(Gram).
+    adj0, adj1, adj2 = s11 * s22 - s12 * s12, s12 * s02 - s01 * s22, s01 * s12 - s11 * s02
+    det = s00 * adj0 + s01 * adj1 + s02 * adj2
+    scale = weight / det
+    force = jnp.maximum((adj0 * scale) * c + (adj1 * scale) * cx + (adj2 * scale) * cy, 0.0)
+    force = force * contact
     return weight * force / jnp.maximum(jnp.sum(force), 1e-9)
 
 
@@ -107,19 +106,16 @@ def stability_margin(feet_xy: jnp.ndarray, contact: jnp.ndarray) -> jnp.ndarray:
     Positive inside, negative outside; −1 with fewer than three feet in contact. An edge (i, j)
     of the convex hull is a pair with every other contacting foot on one side.
     """
-    pi, pj = feet_xy[:, None, :], feet_xy[None, :, :]
-    edge = pj - pi
-    length = jnp.linalg.norm(edge, axis=-1) + 1e-9
-    normal = jnp.stack([-edge[..., 1], edge[..., 0]], axis=-1) / length[..., None]
-    side = (
-        jnp.einsum("ijc,kc->ijk", normal, feet_xy)
-        - jnp.einsum("ijc,ijc->ij", normal, pi)[..., None]
-    )
+    # x and y as separate (6,) vectors: elementwise (6, 6, 6) work, no size-2 reductions.
+    x, y = feet_xy[:, 0], feet_xy[:, 1]
+    ex, ey = x[None, :] - x[:, None], y[None, :] - y[:, None]  # edge (i, j) = p_j − p_i
+    length = jnp.sqrt(ex * ex + ey * ey) + 1e-9
+    nx, ny = -ey / length, ex / length  # unit normal of the edge, pointing to its left
+    origin_side = -(nx * x[:, None] + ny * y[:, None])  # signed distance of (0, 0)
+    side = nx[..., None] * x + ny[..., None] * y + origin_side[..., None]  # [i, j, k]
     on = contact > 0.5
     pair = on[:, None] & on[None, :] & ~jnp.eye(6, dtype=bool)
-    others = on[None, None, :]
-    is_edge = pair & jnp.all((side >= -1e-9) | ~others, axis=-1)
-    origin_side = -jnp.einsum("ijc,ijc->ij", normal, pi)  # signed distance of (0, 0)
+    is_edge = pair & jnp.all((side >= -1e-9) | ~on, axis=-1)
     margin = jnp.min(jnp.where(is_edge, origin_side, jnp.inf))
     enough = jnp.sum(on) >= 3
     return jnp.where(enough & jnp.isfinite(margin), margin, -1.0)
