@@ -1,7 +1,10 @@
 """Scenario ``disturbance`` (issue 8 scenario 4): stance pushes and a held swing, recovery ≤ 3 steps.
 
-Quick version: leg L2 of ``tuned`` at 0.5 m/s, 8 cm pushes forward / backward / inward / outward
-for 0.1 s in mid-stance, and its swing held for 1.5 × the stance duration (seed Sect. 4.3).
+Quick version: leg L2 of ``tuned`` at 0.4 and 0.5 m/s, 8 cm pushes forward / backward / inward /
+outward for 0.1 s in mid-stance, and its swing held for 1.5 × the stance duration (seed Sect.
+4.3). At 0.5 m/s every disturbance recovers within 2 steps; at 0.4 m/s (tetrapod) the forward
+push needs 6 steps and after the held swing the walk settles into another stable pattern, not
+the undisturbed one — that part of the claim is a strict xfail.
 """
 
 import numpy as np
@@ -16,18 +19,38 @@ def result(tmp_path_factory):
     return scenarios.run("disturbance", tmp_path_factory.mktemp("disturbance"), quick=True)
 
 
-def _row(result, kind):
-    return next(r for r in result.metrics["runs"] if r["kind"] == kind)
+def _rows(result, v):
+    return [r for r in result.metrics["runs"] if r["velocity_mps"] == v]
 
 
-def test_every_disturbance_recovers_within_three_steps(result):
-    rows = result.metrics["runs"]
+def _row(result, kind, v=0.5):
+    return next(r for r in _rows(result, v) if r["kind"] == kind)
+
+
+def test_every_disturbance_recovers_within_three_steps_at_half_a_metre_per_second(result):
+    rows = _rows(result, 0.5)
     assert len(rows) == len(disturbance.KINDS)
     for r in rows:
         assert r["reference_stable"], "the undisturbed run must walk in a periodic pattern"
         assert r["steps_checked"] >= pattern.N_FINAL + 3  # enough steps after it to judge
         assert r["steps_to_recovery"] is not None and r["steps_to_recovery"] <= 3, r
         assert not r["fell"]
+
+
+def test_at_0_4_the_pattern_settles_again_but_not_always_the_same(result):
+    rows = _rows(result, 0.4)
+    assert all(r["reference_stable"] and not r["fell"] for r in rows)
+    # Every disturbed walk is in *a* stable pattern again within 5 steps …
+    assert all(r["steps_to_any_stable"] is not None and r["steps_to_any_stable"] <= 5 for r in rows)
+    # … and the sideways and backward pushes leave the undisturbed pattern after 1 step.
+    for kind in ("backward", "inward", "outward"):
+        assert _row(result, kind, 0.4)["steps_to_recovery"] == 1
+
+
+@pytest.mark.xfail(
+    strict=True, reason="0.4 m/s: fw push 6 steps, held swing ends in another pattern"
+)
+def test_every_disturbance_recovers_within_three_steps_at_0_4(result):
     assert result.metrics["worst_steps_to_recovery"] <= disturbance.MAX_STEPS
     assert result.passed
 
@@ -52,8 +75,9 @@ def test_a_large_push_disturbs_the_pattern_measurably(result):
 
 
 def test_figure_written(result):
-    (path,) = result.figures
-    assert path.exists() and 10_000 < path.stat().st_size < 300_000
+    assert len(result.figures) == 2  # one footfall figure per velocity
+    for path in result.figures:
+        assert path.exists() and 10_000 < path.stat().st_size < 300_000
 
 
 def test_recovery_count_on_a_synthetic_record():

@@ -17,6 +17,12 @@ Graham 1977). Claims judged here (kinematic body, preset ``tuned``, random start
    amputated side swing at the same time, leaving that side without support
    (``frac_side_unsupported``: fraction of the time both remaining legs of the side swing;
    ``frac_unstable``: fraction of the time the centre of mass lies outside the support polygon).
+
+Measured (full version, 22 masks × 7 velocities 0.1–0.75 m/s × 4 start postures, 30 s): 95.1 %
+of the runs walk (intact 100 %, one leg lost 98.8 %, two legs 93.3 %; every miss is a fall, 16 of
+the 30 at 0.75 m/s). Middle-leg loss with the influence: front–hind phase 0.49–0.55 in all 56
+runs (largest error 0.049 cycles); without it 3 of 56 runs within 0.5 ± 0.1, and front and hind
+swing together 10 % of the time (27 % at 0.75 m/s) against 0 % with it.
 """
 
 from __future__ import annotations

@@ -23,6 +23,11 @@ Recovery is counted by ``pattern.steps_to_recovery`` (its module doc has the def
 leg's swing-onset phase within 0.1 cycles of the undisturbed pattern and the period within 15 %,
 from step n of the disturbed leg on, steps counted from its first lift-off after the
 disturbance ends).
+
+Measured (full version, 81 disturbances of L1, L2, L3 at 0.4, 0.5, 0.75 m/s, 4 and 8 cm pushes):
+72 recover within 3 steps (all 27 at 0.5 m/s, at most 2 steps); sideways pushes always within 1
+step; the misses are forward/backward pushes of the front and middle legs and held swings at
+0.4 and 0.75 m/s (up to 14 steps, or a different stable pattern: ``steps_to_any_stable``).
 """
 
 from __future__ import annotations
@@ -39,7 +44,7 @@ from walknet_jax import gait, kinematics, legs, plots, presets, rollout
 from walknet_jax.scenarios import ScenarioResult, pattern, scenario
 from walknet_jax.types import Config
 
-VELOCITY = 0.5  # m/s: quick version; `tuned` walks in a periodic pattern there
+QUICK_VELOCITIES = (0.4, 0.5)  # m/s: quick version
 FULL_VELOCITIES = (0.4, 0.5, 0.75)  # m/s: all periodic for `tuned` (0.2-0.3 m/s are not)
 T_DISTURB = 12.0  # s: the disturbance starts at the first suitable moment after this
 PUSH_M = (0.04, 0.08)  # m: foot displacements of a push ("a few cm"; the largest in quick)
@@ -198,11 +203,11 @@ def run_velocity(velocity: float, disturbed, sizes, cfg: Config):
     "stance pushes (fw/bw/in/out) and a swing held > one stance: pattern back within 3 steps",
 )
 def run(out: Path, quick: bool) -> ScenarioResult:
-    """Disturb L2 at 0.5 m/s with 8 cm pushes (quick), or L1, L2, L3 at 0.4, 0.5 and 0.75 m/s
-    with 4 and 8 cm pushes (full); count the steps to recovery of each."""
+    """Disturb L2 at 0.4 and 0.5 m/s with 8 cm pushes (quick), or L1, L2, L3 at 0.4, 0.5 and
+    0.75 m/s with 4 and 8 cm pushes (full); count the steps to recovery of each."""
     cfg = Config(duration=25.0)
     dt = cfg.ctrl_dt
-    velocities = (VELOCITY,) if quick else FULL_VELOCITIES
+    velocities = QUICK_VELOCITIES if quick else FULL_VELOCITIES
     disturbed = (1,) if quick else (0, 1, 2)
     sizes = PUSH_M[-1:] if quick else PUSH_M
     out = Path(out)
