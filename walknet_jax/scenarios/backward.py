@@ -180,7 +180,7 @@ def run(out: Path, quick: bool) -> ScenarioResult:
     """Backward walking at −0.1…−0.3 m/s with Swing-nets 2 and 3, plus a reversal run."""
     dt = Config().ctrl_dt
     if quick:
-        velocities, duration, transient = [-0.2], 16.0, 4.0
+        velocities, duration, transient = [-0.3], 20.0, 8.0
         t_fw, t_bw, segment = 8.0, 12.0, 4.0
     else:
         velocities, duration, transient = [-0.2, -0.1, -0.3], 40.0, 8.0

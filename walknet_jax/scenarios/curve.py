@@ -10,8 +10,8 @@ rule 4 is silenced through its channel units by ``RuleParams.channel_inhibition[
 
 Claim judged: for ≥ 3 commanded radii R = v/ω (both turning directions) the radius of the body
 trajectory (least-squares circle) is within 10 % of R, the hexapod does not fall and every leg
-steps; the measured inner/outer stance-velocity ratio matches the body model's
-``(v − ω·y)/(v + ω·y)`` at the feet's lateral offset y within 10 %; with rule 4 gated off every
+steps; the measured inner/outer stance-velocity ratio matches the body model's (a foot at
+lateral offset y moves back at ``u − ω·y``) within 10 %; with rule 4 gated off every
 swing target equals the default AEP exactly, while with rule 4 on the targets move (> 1 cm).
 """
 
@@ -86,11 +86,22 @@ def fit_circle(x: np.ndarray, y: np.ndarray) -> tuple[float, float, float]:
     return float(xc), float(yc), float(np.sqrt(c[2] + xc**2 + yc**2))
 
 
-def stance_speeds(swinging, foot_x, dt: float) -> np.ndarray:
-    """(6,) mean rearward speed of each foot along body x while in stance, m/s."""
-    vel = -np.diff(foot_x, axis=0) / dt
-    stance = (swinging[1:] < 0.5) & (swinging[:-1] < 0.5)
-    return np.array([vel[stance[:, k], k].mean() for k in range(6)])
+def stance_speeds(tr: dict, b: int, i0: int, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Measured and body-model rearward stance speed of each foot along body x, (6,) m/s each.
+
+    Body model (rigid trunk, stance feet fixed in the world): a foot at lateral offset y moves
+    back at ``u − ω·y``, with u and ω the trunk's forward speed and yaw rate, taken sample by
+    sample from the recorded pose (so the body model's speed factor cancels).
+    """
+    x, y, yaw = (tr[k][b, i0:] for k in ("x", "y", "yaw"))
+    u = np.hypot(np.diff(x), np.diff(y)) / dt
+    omega = np.diff(yaw) / dt
+    sw, foot_x, foot_y = tr["swinging"][b, i0:], tr["foot_x"][b, i0:], tr["foot_y"][b, i0:]
+    measured = -np.diff(foot_x, axis=0) / dt
+    model = u[:, None] - omega[:, None] * foot_y[:-1]
+    stance = (sw[1:] < 0.5) & (sw[:-1] < 0.5)
+    mean = lambda a: np.array([a[stance[:, k], k].mean() for k in range(6)])
+    return mean(measured), mean(model)
 
 
 def curve_metrics(tr: dict, b: int, v: float, radius: float, dt: float, transient: float) -> dict:
@@ -102,13 +113,11 @@ def curve_metrics(tr: dict, b: int, v: float, radius: float, dt: float, transien
     path = np.sum(np.hypot(np.diff(x), np.diff(y)))
     omega = (yaw[-1] - yaw[0]) / duration
     sw = tr["swinging"][b]
-    speeds = stance_speeds(sw[i0:], tr["foot_x"][b, i0:], dt)
-    # Body model: a foot fixed in the world at lateral offset y moves back at v − ω·y.
-    w = v / radius
-    foot_y = np.abs(tr["foot_y"][b, i0:]).mean()
-    inner, outer = (speeds[:3], speeds[3:]) if radius > 0 else (speeds[3:], speeds[:3])
-    ratio = float(inner.mean() / outer.mean())
-    ratio_model = float((v - abs(w) * foot_y) / (v + abs(w) * foot_y))
+    speeds, model = stance_speeds(tr, b, i0, dt)
+    inner = slice(0, 3) if radius > 0 else slice(3, 6)  # left legs inside a left turn
+    outer = slice(3, 6) if radius > 0 else slice(0, 3)
+    ratio = float(speeds[inner].mean() / speeds[outer].mean())
+    ratio_model = float(model[inner].mean() / model[outer].mean())
     steps = [len(c) for c in gait.step_cycles(sw, dt, transient=transient)]
     return {
         "velocity_m_s": float(v),
