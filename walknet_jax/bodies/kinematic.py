@@ -25,6 +25,11 @@ from walknet_jax.types import Commands, Config, Params, Sensors
 GRAVITY = 9.81
 CONTACT_TOLERANCE = 0.002  # m above ground still counted as contact
 FALL_TIME = 0.5  # s statically unstable before a fall is flagged
+#: A foot within this distance outside an edge's line still counts as on its inner side, m.
+#: Above float32 rounding of positions of ~0.5 m (≈ 3e-8): collinear feet (left or right feet
+#: at one foot_y) and an edge's own end points, whose side is zero up to rounding, must not
+#: reject a hull edge at random.
+HULL_TOLERANCE = 1e-6
 
 
 class KinematicState(PyTreeNode):
@@ -115,7 +120,7 @@ def stability_margin(feet_xy: jnp.ndarray, contact: jnp.ndarray) -> jnp.ndarray:
     side = nx[..., None] * x + ny[..., None] * y + origin_side[..., None]  # [i, j, k]
     on = contact > 0.5
     pair = on[:, None] & on[None, :] & ~jnp.eye(6, dtype=bool)
-    is_edge = pair & jnp.all((side >= -1e-9) | ~on, axis=-1)
+    is_edge = pair & jnp.all((side >= -HULL_TOLERANCE) | ~on, axis=-1)
     margin = jnp.min(jnp.where(is_edge, origin_side, jnp.inf))
     enough = jnp.sum(on) >= 3
     return jnp.where(enough & jnp.isfinite(margin), margin, -1.0)
