@@ -77,13 +77,6 @@ def test_period_falls_and_swing_stays_constant(tuned):
     assert cv <= 0.15, (cv, swing.tolist())
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="known gap (README 'Presets'): at periods above ~2 s the rules settle, for most start "
-    "postures, into a crossed wave (R3→L2→L1, L3→R2→R1) whose delay 3-1 grows with the period "
-    "(≈ 0.6 T) instead of staying flat; the ipsilateral metachronal wave (delay ≈ 0.14 T) is "
-    "reached from a minority of start postures",
-)
 def test_delay31_flat_at_long_periods(tuned):
     summary, _ = tuned
     by_v = summary.groupby("velocity")

@@ -168,8 +168,8 @@ def hector2021(velocity: float = 0.05) -> T.Params:
     return _base(r, s, min_swing=0.2, velocity=velocity)
 
 
-def tuned(velocity: float = 0.3) -> T.Params:
-    """seed2013 plus the smallest change found to meet the gait-continuum targets (README).
+def _tuned_2013(velocity: float = 0.3) -> T.Params:
+    """The first tuned preset (before the rule-2 change of ``tuned``); ``tuned_mjx`` builds on it.
 
     The seed's contralateral influences (rule 2 +0.02, rule 3 0.03/0/0.01) are too weak for a
     tripod: without more, contralateral partners drift in and out of phase at high speed. One
@@ -208,8 +208,42 @@ def tuned(velocity: float = 0.3) -> T.Params:
     return T.as_array_tree(params)
 
 
+def tuned(velocity: float = 0.3) -> T.Params:
+    """seed2013 plus the smallest change found to meet every gait-continuum target (README).
+
+    Two rule changes and the tuning the issue allows:
+
+    * rule 1 also acts between the two front legs and between the two hind legs (−0.13 m while
+      the partner swings; Hector's ``rule1_toNeighbor``, reference notes §1.4): the seed's
+      contralateral influences alone are too weak to hold partners in anti-phase at high speed;
+    * rule 2's ipsilateral shift 0.08 → 0.14 m, its window 0.27–0.32 s → 0.25–0.30 s after the
+      sender's stance onset, and rule 1's stance-phase part (−0.05 m within ``delay_1b``) off, so
+      that the rule-2 window no longer overlaps rule 1's opposite shift. With the seed's capture
+      range (0.08 m of a 0.30–0.34 m stance) the slow wave settles, from most start postures, into
+      a crossed wave (R3→L2→L1, L3→R2→R1) whose delay 3-1 grows with the period (≈ 0.6 T); with
+      0.14 m rule 2 captures the anterior leg after each posterior touchdown and the ipsilateral
+      metachronal wave emerges from every start posture tried (12): delay 3-1 stays at 1.0 s from
+      periods of 7.3 s down to 1.7 s (seed Fig. 6);
+    * everything of ``_tuned_2013``: Swing-net 1 gains 12 → 18 /s and 6.25 rad/s velocity limit
+      (swing ≈ 0.22 s); middle stance 0.34 m; front stance centred 0.065 m ahead of the coxa; the
+      kinematic body model moves faster with fewer legs on the ground (``leg_speed_coupling``
+      0.67, reference notes §1.7); velocities 0.05–0.75 m/s.
+
+    The rule-2 change came from a search scored exactly as ``tests/test_continuum.py`` scores a
+    preset (``sweeps/tune_continuum.py``, start postures of seed 0) and was validated on two
+    independent sets of start postures (seeds 1 and 2).
+    """
+    params = _tuned_2013(velocity)
+    r2 = np.where(legs.IPSI_POST_TO_ANT > 0, 0.14, np.asarray(params.rules.r2_shift))
+    rules = params.rules.replace(
+        r2_shift=r2, r2_start=np.array(0.25), r1_stance_ratio=np.array(0.0)
+    )
+    return T.as_array_tree(params.replace(rules=rules))
+
+
 def tuned_mjx(velocity: float = 0.3) -> T.Params:
-    """``tuned`` for the MJX (physics) body. Every difference from ``tuned``:
+    """The first tuned preset (``_tuned_2013``, without ``tuned``'s rule-2 change) for the MJX
+    (physics) body; all MJX results in ``results/`` use it. Every difference from it:
 
     * ``stance.leg_speed_coupling`` 0.67 → 0: the commanded body speed does not jump with the
       number of stance legs. On the kinematic body that coupling is Walknet's body model; on a
@@ -220,7 +254,7 @@ def tuned_mjx(velocity: float = 0.3) -> T.Params:
     Same velocity range as ``tuned`` (0.05–0.75 m/s): the tripod (TCS ≥ 0.6) needs ≈ 0.7 m/s
     with these rules on either body.
     """
-    params = tuned(velocity)
+    params = _tuned_2013(velocity)
     params = params.replace(stance=params.stance.replace(leg_speed_coupling=np.array(0.0)))
     return T.as_array_tree(params)
 
