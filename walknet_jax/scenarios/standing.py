@@ -108,6 +108,8 @@ def transition_metrics(sw, x, fell, feet_seg, t_stop, t_restart, segment, dt) ->
     onsets = gait.swing_onsets(after, dt)
     steps = [len(o) for o in onsets]
     first = min((o[0] for o in onsets if len(o)), default=float("nan"))
+    swings = gait.swing_durations(after, dt, transient=0.0)
+    longest = max((float(d.max()) for d in swings if len(d)), default=float("nan"))
     window = min(i_stop, len(x) - i_restart) // 2  # equal windows before stop and at the end
     v_before = (x[i_stop] - x[i_stop - window]) / (window * dt)
     v_after = (x[-1] - x[-1 - window]) / (window * dt)
@@ -120,6 +122,7 @@ def transition_metrics(sw, x, fell, feet_seg, t_stop, t_restart, segment, dt) ->
         "body_drift_mm": body_drift * 1e3,
         "first_step_after_restart_s": float(first),
         "steps_after_restart": steps,
+        "longest_swing_after_restart_s": longest,
         "speed_before_stop_m_s": float(v_before),
         "speed_after_restart_m_s": float(v_after),
         "fell": bool(fell[-1] > 0.5),
