@@ -58,6 +58,8 @@ def test_levator_reflex_crosses_the_bar(bar):
     m = bar.metrics
     on = m["with_reflex"]
     assert on["all_crossed"] and not on["fell"], on
+    # Rigid-bar contact: the feet sink < 1 cm into the bar (no passing through it).
+    assert on["max_bar_penetration_m"] < 0.01, on
     # The reflex fired, and each reflex swing lifts the foot ≥ 5 cm above a normal swing's apex
     # and clears the bar (sole above its top); so does every swing that crossed it.
     assert on["reflex_swings"] >= 1, on

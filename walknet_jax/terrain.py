@@ -27,6 +27,10 @@ from walknet_jax.bodies import mjx_body
 #: Half extent (m) of the terrain in y, and its x range behind / ahead of the robot's start.
 HALF_WIDTH = 2.0
 X_RANGE = (-2.0, 12.0)
+#: Contact time constant (s) and damping ratio of a bar (its geom has priority over the foot):
+#: 2 physics steps, the stiffest stable contact. With the default 0.02 s a foot swinging at
+#: 1 m/s sinks 1.5 cm into a bar and may pass through a thin one.
+BAR_SOLREF = (0.004, 1.0)
 _FLOOR = re.compile(r'<geom name="floor" type="plane"[^>]*/>')
 _GROUND = 'contype="0" conaffinity="1" condim="3" friction="1.0 0.005 0.0001"'
 
@@ -70,7 +74,10 @@ def _hole_geoms(x0, x1, y0, y1, depth) -> str:
 
 
 def _bar_geoms(x, height, thickness, name: str = "bar") -> str:
-    attrs = 'contype="0" conaffinity="3" condim="3" friction="1.0 0.005 0.0001"'
+    attrs = (
+        'contype="0" conaffinity="3" condim="3" friction="1.0 0.005 0.0001" priority="1" '
+        f'solref="{BAR_SOLREF[0]:g} {BAR_SOLREF[1]:g}"'
+    )
     lo = (x - thickness / 2, -HALF_WIDTH, 0.0)
     hi = (x + thickness / 2, HALF_WIDTH, height)
     return _box(name, lo, hi, "0.7 0.3 0.2 1", attrs)

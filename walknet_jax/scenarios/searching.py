@@ -5,8 +5,9 @@ terrain variants of the same model (``terrain.py``):
 
 * ``searching`` — a pit 8 cm deep (0.4 body heights) under the right front leg's first footfall.
   Without searching the leg hangs at its swing target, 3 cm below the floor, until the walking
-  body drags its foot against the pit's front wall; with searching it extends down, finds the
-  pit's bottom and the animal walks on.
+  body drags its foot against the pit's front wall (that contact ends the swing; in stance the
+  foot then slides down the wall); with searching it extends down and touches down on the pit's
+  bottom; the animal walks on either way.
 * ``levator-reflex`` — a bar 8 cm high (0.4 body heights, 0.14 leg lengths) across the path.
   A normal swing (apex 6–7 cm) hits it; with the reflex each leg retracts, lifts and steps over;
   without it the legs step against the bar and the animal gets stuck.
@@ -53,31 +54,33 @@ def _params(search: float, levator: float):
 def _rollout_feet(params, cfg: Config):
     """``rollout.simulate`` for one hexapod, also recording the world foot positions.
 
-    Returns (Record, (T, 6, 3) world position of each foot's sole (the model's foot sites), m,
-    (T, 6) levator reflex active 0/1).
+    Returns (Record, (T, 6, 3) world position of each foot sphere's centre, m, (T, 6) levator
+    reflex active 0/1).
     """
     body = get_body("mjx")
-    sites = jnp.asarray(mjx_body.model_info(cfg).foot_sites)
+    feet = jnp.asarray(mjx_body.model_info(cfg).foot_geoms)
     carry = rollout.initial_state(params, cfg, jax.random.PRNGKey(0))
 
     def step(c, _):
         c = rollout._closed_loop_step(params, cfg, body, c)
-        feet = c[1].data.site_xpos[sites]
-        return c, (rollout._sample(params, cfg, body, c), feet, c[0].swing_reflex.active)
+        centres = c[1].data.geom_xpos[feet]
+        return c, (rollout._sample(params, cfg, body, c), centres, c[0].swing_reflex.active)
 
     return jax.lax.scan(step, carry, None, length=cfg.n_steps)[1]
 
 
 def _simulate(spec: tuple, switches: list[tuple[float, float]], duration: float) -> dict:
     """Batch of (search, levator) gains on one terrain → numpy Record fields (B, T, …) plus
-    ``world_x``, ``height`` (B, T, 6): world x and height above z = 0 of each foot's sole, m, and
-    ``reflex`` (B, T, 6): levator reflex active."""
+    ``world_x``, ``height`` (B, T, 6): world x of each foot sphere's centre and height of its
+    lowest point above z = 0, m; ``centre_z`` (B, T, 6), m; ``reflex`` (B, T, 6): levator reflex
+    active."""
     cfg = Config(body="mjx", duration=duration, terrain=spec)
     batch = jax.tree_util.tree_map(lambda *a: jnp.stack(a), *[_params(*s) for s in switches])
     rec, feet, reflex = jax.jit(jax.vmap(lambda p: _rollout_feet(p, cfg)))(batch)
     out = {k: np.asarray(getattr(rec, k)) for k in rec.__dataclass_fields__}
     feet, out["reflex"] = np.asarray(feet), np.asarray(reflex)
-    out["world_x"], out["height"] = feet[..., 0], feet[..., 2]
+    out["world_x"], out["centre_z"] = feet[..., 0], feet[..., 2]
+    out["height"] = feet[..., 2] - mjx_body.FOOT_RADIUS
     return out
 
 
@@ -193,7 +196,8 @@ def run_searching(out: Path, quick: bool) -> ScenarioResult:
     claim = (
         "Seed Sect. 4.2: a leg stepping into a hole searches until it finds ground; measured: "
         "touchdown on the pit bottom (within 1.5 cm of its depth), no fall, speed after the pit "
-        "within 15 % of before; without searching the leg never reaches the bottom."
+        "within 15 % of before; without searching the swing hangs at its target (3 cm below the "
+        "floor) until the walking body drags the foot against the pit's front wall."
     )
     return ScenarioResult("searching", claim, passed, metrics, [path])
 
@@ -205,7 +209,7 @@ def _bar_spec(height: float) -> tuple:
 
 def _crossing(rec: dict, b: int, spec: tuple, duration: float) -> dict:
     """Which legs got past the bar, their crossing swings, the speed and falls of run ``b``."""
-    _, xc, _height, thick = spec
+    _, xc, height, thick = spec
     near, far = xc - thick / 2, xc + thick / 2
     crossed, lifts, stuck, reflex = [], [], [], []
     for leg in range(6):
@@ -217,6 +221,12 @@ def _crossing(rec: dict, b: int, spec: tuple, duration: float) -> dict:
         stuck += [s["duration"] for s in sw if s["x0"] < near and s["x1"] <= far + 0.02]
         reflex += [s["apex"] for s in sw if s["reflex"]]
     final = rec["world_x"][b, -1]
+    # Depth of the foot spheres in the bar (soft contact; > 1 cm would be an artefact).
+    cx, cz = rec["world_x"][b], rec["centre_z"][b]
+    inside = (cx > near) & (cx < far) & (cz < height)
+    gap = np.hypot(np.maximum(np.maximum(near - cx, cx - far), 0.0), np.maximum(cz - height, 0.0))
+    depth = np.minimum(np.minimum(cx - near, far - cx), height - cz)
+    penetration = mjx_body.FOOT_RADIUS - np.where(inside, -depth, gap)
     return {
         "legs_crossed": crossed,
         "all_crossed": len(crossed) == 6 and bool(np.all(final > far)),
@@ -226,6 +236,7 @@ def _crossing(rec: dict, b: int, spec: tuple, duration: float) -> dict:
         "reflex_swing_apex_m": [round(a, 3) for a in reflex],
         "speed_mps": round(_speed(rec, b, 1.0, duration), 4),
         "fell": bool(rec["fell"][b].any()),
+        "max_bar_penetration_m": round(float(penetration.max()), 4),
     }
 
 
@@ -292,7 +303,8 @@ def run_levator(out: Path, quick: bool) -> ScenarioResult:
     claim = (
         "Seed Sect. 4.2: a leg touching an obstacle during swing is retracted and lifted, then "
         "resumes; measured: with the reflex all 6 legs cross a bar of 0.4 body heights, each "
-        "lifting ≥ 5 cm above its normal apex, no fall; without it the animal gets stuck "
+        "reflex swing lifting the foot ≥ 5 cm above a normal swing's apex, no fall; without it "
+        "the animal gets stuck "
         "(not all legs across, < 50 % of the speed)."
     )
     return ScenarioResult("levator-reflex", claim, passed, metrics, [path])
