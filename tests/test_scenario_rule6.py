@@ -1,19 +1,22 @@
 """Rule 6, the treading-on-tarsus reflex (seed Sect. 4.2): geometry, gating, and the scenario.
 
 Unit tests drive the pure functions of ``walknet_jax/rule6.py`` with hand-computed cases; the
-closed-loop tests run the ``rule6`` scenario (quick: 5 s, one compiled batch of four runs).
+closed-loop tests run the ``rule6`` scenario (quick: 5 s, one compiled batch of 3 + 3 forward
+trials and 2 backward runs).
 """
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from walknet_jax import legs, presets, rule6, scenarios
+from walknet_jax import controller, kinematics, legs, presets, rule6, scenarios
 from walknet_jax import types as T
+from walknet_jax.bodies import kinematic
 from walknet_jax.scenarios import rule6 as scen
-from walknet_jax.types import Config, Rule6Params
+from walknet_jax.types import Config, Rule6Params, Sensors
 
 CFG = Config()
 
@@ -144,6 +147,66 @@ def test_fresh_lift_restarts_the_filters_of_the_triggered_leg(r6):
     np.testing.assert_allclose(np.delete(out, 1, axis=0), 0.9)
 
 
+_STEP = jax.jit(controller.walknet_step, static_argnums=1)
+
+
+def _open_loop(velocity: float, n_steps: int = 30):
+    """Scripted sensors into ``walknet_step``: L2 ends a swing (all feet on the ground, posture
+    fixed) while L1's tarsus is brushed. Returns per step L2's swing state, TOT state and α
+    command (rad/s)."""
+    cfg = Config(swing_net=2)
+    p = presets.get_preset("tuned", velocity)
+    brush = p.rule6.replace(
+        gain=jnp.float32(1.0),
+        stimulus=jnp.zeros(6).at[0].set(1.0),
+        stimulus_window=jnp.array([0.0, 100.0]),
+    )
+    p = p.replace(rule6=brush)
+    q = kinematic.start_posture(p)
+    state = controller.init_controller(p, cfg)
+    act = state.activation.at[T.leg_unit(T.SWING, 1)].set(1.0)
+    state = state.replace(
+        activation=act.at[T.leg_unit(T.STANCE, 1)].set(0.0),
+        swinging=state.swinging.at[1].set(1.0),
+        time_in_state=jnp.full(6, 0.5),
+    )
+    out = []
+    for i in range(n_steps):
+        sensors = Sensors(
+            joint_angles=q,
+            joint_velocities=jnp.zeros((6, 3)),
+            foot_positions=kinematics.forward_kinematics(q),
+            contact=jnp.ones(6),
+            load=jnp.full(6, 20.0),
+            body_velocity=jnp.array([velocity, 0.0, 0.0]),
+            body_height=jnp.float32(0.2),
+            time=jnp.float32(i * cfg.ctrl_dt),
+        )
+        state, cmd = _STEP(p, cfg, state, sensors)
+        out.append(
+            (
+                float(state.swinging[1]),
+                float(state.rule6.active[1]),
+                float(cmd.joint_velocities[1, 0]),
+            )
+        )
+    return np.array(out)
+
+
+@pytest.mark.parametrize(("velocity", "sign"), [(0.3, -1.0), (-0.3, 1.0)])
+def test_open_loop_tot_swing_addresses_the_opposite_motoneuron_pool(velocity, sign):
+    """Seed 4.2 (Schmitz and Hassfeld 1989): forward, the front-tarsus stimulus at the end of
+    the middle leg's swing activates the retractor (α̇ < 0, a back step); backward, the
+    protractor (α̇ > 0) — always against the leg's normal swing (α̇ > 0 forward, < 0 backward)."""
+    rec = _open_loop(velocity)
+    swing, active, alpha_dot = rec.T
+    assert swing[0] == 0.0 and active[0] == 1.0  # the swing ended on the stimulus: elicited
+    tot = (swing > 0.5) & (active > 0.5)
+    assert 5 <= tot.sum() <= 20  # a brief swing: min. swing time 0.1 s, then ground contact
+    assert np.all(sign * alpha_dot[tot] > 0)
+    assert active[-1] == 0.0 and swing[-1] == 0.0  # over, and not elicited again
+
+
 @pytest.fixture(scope="module")
 def result(tmp_path_factory):
     return scenarios.run("rule6", tmp_path_factory.mktemp("rule6"), quick=True)
@@ -159,6 +222,10 @@ def test_forward_touchdown_on_front_tarsus_gives_a_short_back_step(result):
     assert all(d > m["radius_m"] for d in m["fw_after_step_dist_m"])  # off the tarsus
     assert all(t < 0.35 for t in m["fw_back_step_duration_s"])  # brief (a swing is ≈ 0.45 s)
     assert m["fw_unprovoked_tot_steps"] == 0 and m["fw_touchdowns_on_tarsus_without_tot"] == 0
+    # All receivers (hind legs land on the middle tarsi unprovoked in `tuned`): same reaction.
+    assert len(m["fw_all_tot_step_ratio"]) > m["fw_back_steps"]
+    assert all(lo <= r <= hi for r in m["fw_all_tot_step_ratio"])
+    assert all(d > m["radius_m"] for d in m["fw_all_after_step_dist_m"])
 
 
 def test_forward_control_without_rule6_stays_on_the_tarsus(result):

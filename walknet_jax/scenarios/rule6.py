@@ -12,10 +12,12 @@ lifts the foot independently of α; with Swing-net 1 the lift is crosstalk from 
 step barely leaves the ground), ``|v| = VELOCITY``, rule 6 with its default constants
 (``rule6.default_params``: radius 0.04 m, step 0.10 m):
 
-* forward, provoked: L2's forward AEP is moved onto L1's PEP (the shift ``PEP_L1 − AEP_L2``
-  comes from the preset), so L2 ends some swings on L1's foot late in L1's stance; rule 6 on,
-  and the same with rule 6 off (control: L2 stays on L1's tarsus). The other legs are not
-  provoked: a TOT step there must follow a touchdown on the anterior tarsus too;
+* forward, provoked: ``N_TRIALS`` runs from start postures with shifted phases; during L2's
+  regular swings its α is steered to L1's current foot x (``guide_onto_tarsus``, the
+  experimenter's hand), so L2 ends swings on L1's tarsus whenever L1 is still on the ground;
+  rule 6 on, and the same trials with rule 6 off (control: L2 stays on L1's tarsus). The other
+  legs are not provoked, but in ``tuned`` hind legs often land on the middle legs' tarsi
+  unprovoked: every TOT step of every receiver must follow a touchdown on a tarsus;
 * backward: ``v = −VELOCITY``; from ``STIM_START`` on an external tactile stimulus is on L1's
   tarsus (the experimenter's brush), and in a control run on L3's tarsus instead.
 
@@ -23,9 +25,10 @@ Measured per swing: the distance of the foot to the anterior leg's foot at touch
 tarsus: within the radius, anterior foot on the ground) and, for a TOT step (a swing starting
 within ``MAX_GAP_S`` after a touchdown that elicited the reflex), its displacement relative to
 the ground ``Δx`` (body-frame foot x plus body x), duration and end distance. Claim judged here:
-forward, every touchdown on L1's tarsus is followed by a back step (``−Δx / step_length`` in
-``STEP_RANGE``) ending outside the radius, and no TOT step occurs without a touchdown on a
-tarsus or with the rule off; backward, every stimulated touchdown of L2 is followed by a
+forward, every touchdown on an anterior leg's tarsus (guided L2 on L1, and the unprovoked
+ones of the other legs) is followed by a back step (``−Δx / step_length`` in ``STEP_RANGE``)
+ending outside the radius, and no TOT step occurs without a touchdown on a tarsus or with the
+rule off; backward, every stimulated touchdown of L2 is followed by a
 forward step (``+Δx / step_length`` in ``STEP_RANGE``), none before the stimulus, none from the
 hind tarsus, and L2's natural touchdowns are far (> radius) from L1. ``STEP_RANGE`` is
 0.5–1.25: the Swing-net is a P controller, so it lags a ground point that moves back in the
@@ -42,7 +45,7 @@ import jax.numpy as jnp
 import numpy as np
 from matplotlib.figure import Figure
 
-from walknet_jax import controller, gait, legs, presets
+from walknet_jax import controller, gait, kinematics, legs, presets
 from walknet_jax.bodies import get_body
 from walknet_jax.scenarios import ScenarioResult, scenario
 from walknet_jax.types import Config
@@ -52,16 +55,20 @@ STIM_START = 2.0  # s: external stimulus on from here (backward runs); settles t
 MAX_GAP_S = 0.1  # s: a TOT swing starts within this time after the triggering touchdown
 STEP_RANGE = (0.5, 1.25)  # achieved step / step_length (Swing-net lag: see module doc)
 L1, L2, L3, R1, R2 = 0, 1, 2, 3, 4
-RUNS = ("forward_on", "forward_off", "backward_L1_stim", "backward_L3_stim")
+N_TRIALS = {True: 3, False: 8}  # forward trials (start postures), quick / full
 
 
-def scenario_params(velocity: float = VELOCITY):
-    """(4-batched Params, names): the runs of ``RUNS`` (rule 6 on except ``forward_off``)."""
+def scenario_params(n_trials: int, velocity: float = VELOCITY):
+    """Batched Params: ``n_trials`` forward runs with rule 6 on, the same with it off, then the
+    backward runs with L1's and with L3's tarsus stimulated (rule 6 on).
+
+    Forward trial k starts from the preset's posture with every start phase advanced by
+    ``k / n_trials`` (mod 1), so its guided touchdowns meet L1 at other phases.
+    """
     base = presets.get_preset("tuned", velocity)
     on = base.replace(rule6=base.rule6.replace(gain=jnp.float32(1.0)))
-    sw = on.swing
-    shift = sw.pep_x_fw[L1] - sw.aep_x_fw[L2]  # L2's AEP onto L1's PEP
-    fwd = on.replace(swing=sw.replace(aep_x_fw=sw.aep_x_fw.at[L2].add(shift)))
+    off = on.replace(rule6=on.rule6.replace(gain=jnp.float32(0.0)))
+    phases = [(on.start_phase + k / n_trials) % 1.0 for k in range(n_trials)]
     window = jnp.array([STIM_START, 1e6], jnp.float32)
 
     def backward(leg):
@@ -69,15 +76,42 @@ def scenario_params(velocity: float = VELOCITY):
         r6 = on.rule6.replace(stimulus=stim, stimulus_window=window)
         return on.replace(velocity=-on.velocity, rule6=r6)
 
-    runs = [fwd, fwd.replace(rule6=fwd.rule6.replace(gain=jnp.float32(0.0)))]
+    runs = [on.replace(start_phase=ph) for ph in phases]
+    runs += [off.replace(start_phase=ph) for ph in phases]
     runs += [backward(L1), backward(L3)]
-    batched = jax.tree_util.tree_map(lambda *x: jnp.stack(x), *runs)
-    return batched, RUNS
+    return jax.tree_util.tree_map(lambda *x: jnp.stack(x), *runs)
+
+
+def guide_onto_tarsus(p, sensors, ctrl, commands, receiver: int = L2, sender: int = L1):
+    """The provocation: in forward walking, during the receiver's regular swings (not its TOT
+    steps) its α is steered toward the sender's current foot x, so the swing ends on the
+    sender's tarsus (the Swing-net still lifts and lowers the leg through β and γ).
+
+    Args:
+        p: Params of one run (``p.velocity > 0``: guided; backward runs are left alone).
+        sensors, ctrl, commands: this control step's sensors, new controller state, commands.
+
+    Returns:
+        commands with the receiver's α velocity replaced while guided, rad/s.
+    """
+    feet = sensors.foot_positions
+    aim = feet.at[receiver, 0].set(feet[sender, 0])
+    alpha = kinematics.inverse_kinematics(aim)[0][receiver, 0]
+    error = alpha - sensors.joint_angles[receiver, 0]
+    qd = jnp.clip(p.swing.gain[0] * error, -p.swing.max_speed, p.swing.max_speed)
+    guided = (
+        (p.velocity > 0) & (ctrl.swinging[receiver] > 0.5) & (ctrl.rule6.active[receiver] < 0.5)
+    )
+    jv = commands.joint_velocities
+    jv = jv.at[receiver, 0].set(jnp.where(guided, qd, jv[receiver, 0]))
+    return commands.replace(joint_velocities=jv)
 
 
 @functools.partial(jax.jit, static_argnames=("cfg",))
 def trace(params, cfg: Config):
     """Closed-loop runs recording what rule 6 sees, vmapped over the leading axis of ``params``.
+
+    Forward runs are provoked by ``guide_onto_tarsus``.
 
     Returns:
         dict of (B, T, …) arrays: ``time`` s, ``feet`` (6, 3) body-frame m, ``contact``,
@@ -93,6 +127,7 @@ def trace(params, cfg: Config):
             ctrl, bs = c
             sensors = body.sense(p, cfg, bs)
             ctrl, commands = controller.walknet_step(p, cfg, ctrl, sensors)
+            commands = guide_onto_tarsus(p, sensors, ctrl, commands)
             rec = {
                 "time": sensors.time,
                 "feet": sensors.foot_positions,
@@ -182,14 +217,21 @@ def _panel(ax, rec, title, radius, t_span, stim=None):
     ax.legend(fontsize=7, loc="upper right")
 
 
-def figure(traces, radius: float, path: Path) -> Path:
-    """Foot x vs t of L1 and L2 in the three rule-6 situations (PNG)."""
+def figure(traces, radius: float, n_trials: int, path: Path) -> Path:
+    """Foot x vs t of L1 and L2 in the three rule-6 situations (PNG): the first forward trial
+    with a back step (rule on, and the same trial with the rule off) and the backward run."""
     fig = Figure(figsize=(8.0, 8.0))
     axes = fig.subplots(3, 1)
-    on, off, bw = _rec(traces, 0), _rec(traces, 1), _rec(traces, 2)
-    dt = float(on["time"][1] - on["time"][0])
-    ev = [e for e in tot_events(on, L2, L1, radius, dt) if e["tot"]]
-    t0 = ev[0]["t_touchdown"] - 1.0 if ev else 1.0
+    b, ev = 0, []
+    for k in range(n_trials):
+        rec = _rec(traces, k)
+        dt = float(rec["time"][1] - rec["time"][0])
+        ev = [e for e in tot_events(rec, L2, L1, radius, dt) if e["tot"]]
+        if ev:
+            b = k
+            break
+    on, off, bw = _rec(traces, b), _rec(traces, n_trials + b), _rec(traces, 2 * n_trials)
+    t0 = max(ev[0]["t_touchdown"] - 1.0, 0.0) if ev else 0.0
     span = (t0, t0 + 2.5)
     _panel(
         axes[0],
@@ -229,21 +271,23 @@ def on_tarsus_time(rec: dict, ev: dict, receiver: int, sender: int, radius: floa
     return float(n * (t[1] - t[0]))
 
 
-def measure(traces, params, dt: float) -> dict:
-    """The scenario's numbers from the four runs (keys carry units)."""
+def measure(traces, params, dt: float, n_trials: int) -> dict:
+    """The scenario's numbers from the runs of ``scenario_params`` (keys carry units)."""
     radius = float(params.rule6.radius[0])
     step = float(params.rule6.step_length[0])
-    on, off, bw1, bw3 = (_rec(traces, b) for b in range(4))
-    fw = tot_events(on, L2, L1, radius, dt)
+    ons = [_rec(traces, k) for k in range(n_trials)]
+    offs = [_rec(traces, n_trials + k) for k in range(n_trials)]
+    bw1, bw3 = _rec(traces, 2 * n_trials), _rec(traces, 2 * n_trials + 1)
+    fw = [e for rec in ons for e in tot_events(rec, L2, L1, radius, dt)]
     fw_hit = [e for e in fw if e["on_tarsus"]]
     fw_tot = [e for e in fw if e["tot"]]
-    ctrl = [e for e in tot_events(off, L2, L1, radius, dt) if e["on_tarsus"]]
+    ctrl = [(r, e) for r in offs for e in tot_events(r, L2, L1, radius, dt) if e["on_tarsus"]]
     bw_all = tot_events(bw1, L2, L1, radius, dt)
     bw = [e for e in bw_all if e["t_touchdown"] >= STIM_START]
     bw_tot = [e for e in bw if e["tot"]]
     bw_dist = [e["dist_m"] for e in tot_events(bw3, L2, L1, radius, dt)]
-    # Every receiver of the forward run: a TOT step iff the touchdown was on the tarsus.
-    pairs = {k: tot_events(on, k, s_, radius, dt) for k, s_ in PAIRS}
+    # Every receiver of the forward runs: a TOT step iff the touchdown was on the tarsus.
+    pairs = {k: [e for r in ons for e in tot_events(r, k, s_, radius, dt)] for k, s_ in PAIRS}
     unprovoked = sum(e["tot"] and not e["on_tarsus"] for evs in pairs.values() for e in evs)
     missed = sum(e["on_tarsus"] and not e["tot"] for evs in pairs.values() for e in evs)
 
@@ -258,6 +302,7 @@ def measure(traces, params, dt: float) -> dict:
     return {
         "radius_m": radius,
         "step_length_m": step,
+        "fw_trials": n_trials,
         "fw_L2_touchdowns": len(fw),
         "fw_L2_touchdowns_on_L1_tarsus": len(fw_hit),
         "fw_back_steps": len(fw_tot),
@@ -270,11 +315,15 @@ def measure(traces, params, dt: float) -> dict:
         "fw_tot_steps_per_receiver": {
             legs.LEG_NAMES[k]: sum(e["tot"] for e in evs) for k, evs in pairs.items()
         },
+        "fw_all_tot_step_ratio": ratio([e for v in pairs.values() for e in v if e["tot"]], -1),
+        "fw_all_after_step_dist_m": [
+            e["tot_dist_m"] for v in pairs.values() for e in v if e["tot"]
+        ],
         "fw_unprovoked_tot_steps": int(unprovoked),
         "fw_touchdowns_on_tarsus_without_tot": int(missed),
         "fw_off_touchdowns_on_tarsus": len(ctrl),
-        "fw_off_time_on_tarsus_s": [on_tarsus_time(off, e, L2, L1, radius) for e in ctrl],
-        "fw_off_tot_steps": n_tot(off),
+        "fw_off_time_on_tarsus_s": [on_tarsus_time(r, e, L2, L1, radius) for r, e in ctrl],
+        "fw_off_tot_steps": sum(n_tot(r) for r in offs),
         "bw_stimulated_touchdowns": len(bw),
         "bw_forward_steps": len(bw_tot),
         "bw_forward_step_dx_m": [e["tot_dx_m"] for e in bw_tot],
@@ -293,6 +342,8 @@ def passed(m: dict) -> bool:
         and m["fw_back_steps"] == m["fw_L2_touchdowns_on_L1_tarsus"]
         and within(m["fw_back_step_ratio"])
         and all(d > m["radius_m"] for d in m["fw_after_step_dist_m"])
+        and within(m["fw_all_tot_step_ratio"])
+        and all(d > m["radius_m"] for d in m["fw_all_after_step_dist_m"])
         and m["fw_unprovoked_tot_steps"] == 0
         and m["fw_touchdowns_on_tarsus_without_tot"] == 0
         and m["fw_off_touchdowns_on_tarsus"] >= 1
@@ -353,12 +404,13 @@ def continuum_effect() -> dict:
 )
 def run(out: Path, quick: bool) -> ScenarioResult:
     cfg = Config(swing_net=2, duration=5.0 if quick else 10.0)
-    params, _ = scenario_params()
+    n_trials = N_TRIALS[quick]
+    params = scenario_params(n_trials)
     traces = trace(params, cfg)
-    m = measure(traces, params, cfg.ctrl_dt)
+    m = measure(traces, params, cfg.ctrl_dt, n_trials)
     if not quick:  # informative: why the presets keep rule 6 off
         m["tuned_rule6_on_vs_off"] = continuum_effect()
-    fig = figure(traces, m["radius_m"], Path(out) / "rule6_foot_x.png")
+    fig = figure(traces, m["radius_m"], n_trials, Path(out) / "rule6_foot_x.png")
     claim = (
         "Seed Sect. 4.2: a middle leg ending its swing on the front leg's tarsus makes a short "
         "back step (here: after every such touchdown, 50-125 % of step_length rearward relative "
