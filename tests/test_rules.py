@@ -192,9 +192,9 @@ def test_rule5_load_shifts_own_pep_back_and_coactivates(seed_params):
 
     r = seed_params.rules
     mask = jnp.ones(6)
-    even = jnp.full(6, 20.0)
+    even = jnp.full(6, pep.NOMINAL_WEIGHT / 6)
     np.testing.assert_allclose(pep.relative_load(even, mask), 0.0, atol=1e-6)
-    loaded = even.at[I("L2")].set(40.0)
+    loaded = even.at[I("L2")].set(2 * pep.NOMINAL_WEIGHT / 6)
     rel = pep.relative_load(loaded, mask)
     assert float(rel[I("L2")]) > 0.5
     signal = pep.load_signal(rel, r)

@@ -48,16 +48,25 @@ def pep_sensor(
     return gates.above(direction * (threshold - foot_x), cfg, scale=0.01)
 
 
-def relative_load(load: jnp.ndarray, leg_mask: jnp.ndarray) -> jnp.ndarray:
-    """Load of each leg relative to the mean load of the loaded legs, minus 1, (6,).
+#: The body weight the load signal is measured against, N (kinematic and MJX body alike).
+NOMINAL_WEIGHT = legs.TOTAL_MASS * 9.81
 
-    0 when all loaded legs share the weight equally; −1 for an unloaded (swinging or missing) leg.
+
+def relative_load(load: jnp.ndarray, leg_mask: jnp.ndarray) -> jnp.ndarray:
+    """Load of each leg relative to its share of the body weight, minus 1, (6,).
+
+    The share is the nominal body weight divided by the number of loaded legs: 0 when the loaded
+    legs share the weight equally, −1 for an unloaded (swinging or missing) leg. Measuring
+    against the nominal weight, not against the momentary total, lets an extra load show: a
+    force pressing one leg's coxa down also raises the other legs' forces, and relative to their
+    mean the loaded leg would barely stand out (rule 5, seed Sect. 3.2; the experiments of
+    Bässler 1977 and Cruse 1985 load one leg). On the kinematic body the static load sums to the
+    weight, so both readings agree.
     """
     load = load * leg_mask
-    total = jnp.sum(load)
-    n_loaded = jnp.sum((load > 1e-6 * (total + 1e-9)).astype(jnp.float32))
-    mean = total / jnp.maximum(n_loaded, 1.0)
-    return load / jnp.maximum(mean, 1e-9) - 1.0
+    n_loaded = jnp.sum((load > 1e-6 * NOMINAL_WEIGHT).astype(jnp.float32))
+    share = NOMINAL_WEIGHT / jnp.maximum(n_loaded, 1.0)
+    return load / share - 1.0
 
 
 def load_signal(rel_load: jnp.ndarray, rules: RuleParams) -> jnp.ndarray:
