@@ -2,9 +2,9 @@
 
 Quick version: leg L2 of ``tuned`` at 0.4 and 0.5 m/s, 8 cm pushes forward / backward / inward /
 outward for 0.1 s in mid-stance, and its swing held for 1.5 × the stance duration (seed Sect.
-4.3). At 0.5 m/s every disturbance recovers within 2 steps; at 0.4 m/s (tetrapod) the forward
-push needs 6 steps and after the held swing the walk settles into another stable pattern, not
-the undisturbed one — that part of the claim is a strict xfail.
+4.3). At 0.5 m/s every disturbance of L2 recovers within 3 steps; at 0.4 m/s (tetrapod) the
+walk settles within 1–2 steps after the held swing, but into a stable pattern other than the
+undisturbed one — that part of the claim is a strict xfail.
 """
 
 import numpy as np
@@ -47,9 +47,7 @@ def test_at_0_4_the_pattern_settles_again_but_not_always_the_same(result):
         assert _row(result, kind, 0.4)["steps_to_recovery"] == 1
 
 
-@pytest.mark.xfail(
-    strict=True, reason="0.4 m/s: fw push 6 steps, held swing ends in another pattern"
-)
+@pytest.mark.xfail(strict=True, reason="0.4 m/s: the held swing ends in another stable pattern")
 def test_every_disturbance_recovers_within_three_steps_at_0_4(result):
     assert result.metrics["worst_steps_to_recovery"] <= disturbance.MAX_STEPS
     assert result.passed

@@ -38,11 +38,11 @@ def test_every_random_start_converges_to_a_stable_pattern(result):
 
 
 def test_most_random_starts_converge_within_five_steps(result):
-    # Measured: 0.70 of the 64 quick runs (0.674 of the full 1,000; median 4 steps).
+    # Measured in the full 1,000-run version: 0.728 (median 3–5 steps by velocity).
     assert result.metrics["fraction_within_5_steps"] >= 0.5
 
 
-@pytest.mark.xfail(strict=True, reason="tuned: ~70 % (not 99 %) stable within 5 steps")
+@pytest.mark.xfail(strict=True, reason="tuned: ~73 % (not 99 %) stable within 5 steps")
 def test_ninety_nine_percent_within_five_steps(result):
     assert result.metrics["fraction_within_5_steps"] >= random_start.MIN_FRACTION
     assert result.passed

@@ -7,7 +7,8 @@ Graham 1977). Claims judged here (kinematic body, preset ``tuned``, random start
 
 1. every mask with ≤ 2 legs removed (``legs.all_masks(2)``, 22 masks) walks: no fall, no
    divergence and a body speed above ``WALK_SPEED_RATIO`` × the command after the transient
-   (the criterion of ``walknet sweep amputation``), in every run;
+   (the criterion of ``walknet sweep amputation``, with the fall judged after the transient:
+   ``fell_after``), in every run;
 2. after the loss of a middle leg (L2 or R2), *with* the middle-leg influence
    (``rules.middle_leg_influence``, ``params.rules.gain[5] = 1``), the ipsilateral front leg
    lifts off at phase 0.5 ± 0.1 of the hind leg's step cycle (circular mean over the steps after
@@ -18,11 +19,14 @@ Graham 1977). Claims judged here (kinematic body, preset ``tuned``, random start
    (``frac_side_unsupported``: fraction of the time both remaining legs of the side swing;
    ``frac_unstable``: fraction of the time the centre of mass lies outside the support polygon).
 
-Measured (full version, 22 masks × 7 velocities 0.1–0.75 m/s × 4 start postures, 30 s): 95.1 %
-of the runs walk (intact 100 %, one leg lost 98.8 %, two legs 93.3 %; every miss is a fall, 16 of
-the 30 at 0.75 m/s). Middle-leg loss with the influence: front–hind phase 0.49–0.55 in all 56
-runs (largest error 0.049 cycles); without it 3 of 56 runs within 0.5 ± 0.1, and front and hind
-swing together 10 % of the time (27 % at 0.75 m/s) against 0 % with it.
+Measured (full version, 22 masks × 7 velocities 0.1–0.75 m/s × 4 start postures, 30 s): 74.2 %
+of the runs walk (intact 100 %, one leg lost 98.2 %, two legs 62.9 %; every miss is a fall;
+L2+L3 and R2+R3 never walk, L3+R3 in 18 % of the runs). Middle-leg loss with the influence:
+front–hind phase 0.47–0.56 in all 56 runs (largest error 0.055 cycles), all walk; without it 9 of
+56 runs within 0.5 ± 0.1, and front and hind swing together 9.5 % of the time (27 % at 0.75 m/s)
+against 0 % with it. But the alternation leaves one foot on that side at any time, and the
+body is statically unstable for more of the time with the influence at ≥ 0.5 m/s (41–64 % vs
+25–34 % without; ``frac_unstable``), though short enough not to count as a fall.
 """
 
 from __future__ import annotations
@@ -36,6 +40,7 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from walknet_jax import gait, legs, plots, presets, rollout, sweep
+from walknet_jax.bodies import kinematic
 from walknet_jax.scenarios import ScenarioResult, scenario
 from walknet_jax.types import Config
 
@@ -90,6 +95,17 @@ def front_hind_phase(swinging, dt, side: int) -> tuple[float, float]:
     return gait.circular_stats(ph)
 
 
+def fell_after(margin, dt: float, i0: int) -> bool:
+    """Whether the kinematic body's fall criterion (static stability margin < 0 for longer than
+    ``kinematic.FALL_TIME``) is met after sample ``i0``, (T,) margin in m. The body's own
+    ``fell`` flag is sticky from t = 0, so a random start posture that is briefly unstable would
+    mark the whole run; the walk is judged after the transient, like every gait statistic."""
+    bad = np.asarray(margin)[i0:] < 0
+    edges = np.diff(np.concatenate([[0], bad.astype(np.int8), [0]]))
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    return bool(np.any((ends - starts) * dt > kinematic.FALL_TIME))
+
+
 def analyse(rec, table: pd.DataFrame, dt: float) -> pd.DataFrame:
     """One row per run: walks, speed, fall, stability and (middle-leg runs) front–hind phase."""
     i0 = round(TRANSIENT / dt)
@@ -98,11 +114,12 @@ def analyse(rec, table: pd.DataFrame, dt: float) -> pd.DataFrame:
         mask = legs.parse_mask(r.amputated)
         sw = np.asarray(rec.swinging[i]) > 0.5
         speed = gait.body_speed(rec.x[i], dt, transient=TRANSIENT)
-        fell = bool(np.asarray(rec.fell[i]).any())
+        fell = fell_after(rec.stability_margin[i], dt, i0)
         diverged = bool(np.asarray(rec.diverged[i]).any())
         row = {
             "speed_mps": speed,
             "fell": fell,
+            "fell_in_transient": bool(np.asarray(rec.fell[i])[i0]),
             "walks": (not fell) and (not diverged) and speed > WALK_SPEED_RATIO * r.velocity,
             "frac_unstable": float(np.mean(np.asarray(rec.stability_margin[i])[i0:] < 0)),
         }
@@ -179,6 +196,7 @@ def run(out: Path, quick: bool) -> ScenarioResult:
     res = analyse(rec, table, dt)
     out = Path(out)
     matrix = res[res["kind"] == "matrix"]
+    n_lost = np.array([6 - legs.parse_mask(m).sum() for m in matrix["amputated"]])
     walk = matrix.groupby(["amputated", "velocity"], sort=False)["walks"].mean().unstack()
     walk.to_csv(out / "walk_matrix.csv")
     res.to_csv(out / "runs.csv", index=False)
@@ -210,6 +228,9 @@ def run(out: Path, quick: bool) -> ScenarioResult:
         "duration_s": size["duration"],
         "masks": len(legs.all_masks(2)),
         "fraction_runs_walk": float(matrix["walks"].mean()),
+        "fraction_intact_walk": float(matrix.loc[n_lost == 0, "walks"].mean()),
+        "fraction_one_leg_walk": float(matrix.loc[n_lost == 1, "walks"].mean()),
+        "fraction_two_legs_walk": float(matrix.loc[n_lost == 2, "walks"].mean()),
         "runs_fell": int(matrix["fell"].sum()),
         "runs_too_slow": int((~matrix["fell"] & ~matrix["walks"]).sum()),
         "masks_not_always_walking": sorted(

@@ -25,9 +25,10 @@ from step n of the disturbed leg on, steps counted from its first lift-off after
 disturbance ends).
 
 Measured (full version, 81 disturbances of L1, L2, L3 at 0.4, 0.5, 0.75 m/s, 4 and 8 cm pushes):
-72 recover within 3 steps (all 27 at 0.5 m/s, at most 2 steps); sideways pushes always within 1
-step; the misses are forward/backward pushes of the front and middle legs and held swings at
-0.4 and 0.75 m/s (up to 14 steps, or a different stable pattern: ``steps_to_any_stable``).
+72 recover within 3 steps, sideways pushes always within 1 step. Misses: at 0.4 m/s (tetrapod)
+the held swings of every leg and the forward pushes of L1 end, within 1–2 steps, in a stable
+pattern other than the undisturbed one (``steps_to_any_stable``); at 0.5 m/s the held swings of
+L1 and L3 need 4 and 8 steps; at 0.75 m/s two backward pushes need 4 steps.
 """
 
 from __future__ import annotations

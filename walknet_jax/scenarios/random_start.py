@@ -15,13 +15,14 @@ A random start (one PRNG key per run, kinematic body, preset ``tuned``):
 Convergence is counted by ``pattern.steps_to_convergence`` on leg L1 (definition in its module
 doc: the last 3 steps define the final pattern; converged from step n on when step n and every
 later step match it, phases within 0.1 cycles and period within 15 %), so any stable attractor
-counts, not only the one reached from the default start. Velocities are those where ``tuned``
-walks in a periodic pattern at all (0.4–0.75 m/s): at 0.2–0.3 m/s even the default start never
-settles into a repeating pattern (`pattern` finds no stable final pattern), so the claim is not
-defined there; this is reported as ``default_start_stable`` per velocity.
+counts, not only the one reached from the default start. Velocities are 0.4–0.75 m/s, where
+``tuned`` walks in a periodic pattern from its default start; at 0.3 m/s even the default start
+never settles into a repeating pattern (`pattern` finds no stable final pattern), so the claim is
+not defined there (0.2 m/s does settle; ``default_start_stable`` reports each velocity).
 
-Measured (full version, 1,000 runs): 67.4 % stable within 5 steps (88.9 % within 10), 99.8 %
-stable by the end of the 30 s, none fell; the slow part is the phase between the two sides.
+Measured (full version, 1,000 runs): 72.8 % stable within 5 steps (0.4 m/s 91 %, 0.5 m/s 87 %,
+0.6 m/s 52 %, 0.75 m/s 61 %), 88.5 % within 10, 99.5 % stable by the end of the 30 s, 0.2 %
+flagged a fall; the slow part is the phase between the two sides.
 """
 
 from __future__ import annotations
@@ -40,7 +41,7 @@ from walknet_jax.scenarios import ScenarioResult, pattern, scenario
 from walknet_jax.types import Config, Params
 
 VELOCITIES = (0.4, 0.5, 0.6, 0.75)  # m/s
-CHECK_VELOCITIES = (0.2, 0.3)  # m/s: default-start stability only (no periodic pattern there)
+CHECK_VELOCITIES = (0.2, 0.3)  # m/s: default-start stability only
 PHASE_BEYOND = 0.1  # start_phase range beyond AEP and PEP (0.1 × 0.3 m = 3 cm)
 P_SWING = 0.25  # probability of a leg starting in swing
 MAX_LIFT = 0.06  # m: largest foot height of a leg that starts in swing
