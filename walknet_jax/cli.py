@@ -14,15 +14,15 @@ import numpy as np
 from walknet_jax import presets
 
 PRESET_HELP = (
-    f"parameter preset: {', '.join(presets.PRESETS)} (default {presets.DEFAULT_PRESET!r}: the preset "
-    "that reproduces the seed's gait continuum on the kinematic body; see README 'Presets')"
+    f"parameter preset: {', '.join(presets.PRESETS)} (default {presets.DEFAULT_PRESET!r}, the preset "
+    "that reproduces the seed's gait continuum on the kinematic body, and 'tuned_mjx' with "
+    "--body mjx; see README 'Presets')"
 )
+MJX_PRESET = "tuned_mjx"
 
 
 def _common(p: argparse.ArgumentParser, out_default: str) -> None:
-    p.add_argument(
-        "--preset", default=presets.DEFAULT_PRESET, choices=presets.PRESETS, help=PRESET_HELP
-    )
+    p.add_argument("--preset", default=None, choices=presets.PRESETS, help=PRESET_HELP)
     p.add_argument("--body", default="kinematic", choices=("kinematic", "mjx"), help="body model")
     p.add_argument(
         "--swing-net",
@@ -374,9 +374,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument(
         "--duration", type=float, default=2.0, help="simulated seconds per timing run"
     )
-    bench.add_argument(
-        "--preset", default=presets.DEFAULT_PRESET, choices=presets.PRESETS, help=PRESET_HELP
-    )
+    bench.add_argument("--preset", default=None, choices=presets.PRESETS, help=PRESET_HELP)
     bench.add_argument("--json", action="store_true", help="print one JSON object")
     bench.set_defaults(func=cmd_bench)
 
@@ -418,6 +416,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    if args.func in (cmd_run, cmd_sweep, cmd_bench) and args.preset is None:
+        args.preset = MJX_PRESET if args.body == "mjx" else presets.DEFAULT_PRESET
     return args.func(args)
 
 
