@@ -192,3 +192,18 @@ def test_parameter_recovery_synthetic():
     res = fit.fit(problem.loss, problem.specs, init, cfg)
     rel = np.abs(res.theta - np.asarray(problem.truth)) / np.abs(problem.truth)
     assert np.all(rel < 0.05), (res.theta, problem.truth, rel)
+
+
+def test_cmaes_finds_toy_optimum_inside_bounds():
+    """The gradient-free baseline (CMA-ES in the bounded coordinates) finds the toy optimum."""
+    from walknet_jax import fit_cma
+
+    specs, loss, target = _toy()
+    res = fit_cma.cmaes(loss, specs, [0.2, 0.8], fit_cma.CMAConfig(generations=80, popsize=12))
+    np.testing.assert_allclose(res.theta, target, atol=0.01)
+    assert res.loss < 0.05 and res.evaluations <= 80 * 12
+    assert np.all(np.diff(res.history) <= 0) and res.history_wall_s.shape == res.history.shape
+    # A loss that is NaN on half the box: those points rank last, the optimum is still found.
+    nan_loss = lambda th: jnp.where(th[0] > 1.8, jnp.nan, loss(th))
+    res = fit_cma.cmaes(nan_loss, specs, [0.2, 0.8], fit_cma.CMAConfig(generations=80, seed=1))
+    np.testing.assert_allclose(res.theta, target, atol=0.02)

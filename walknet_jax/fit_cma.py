@@ -1,0 +1,154 @@
+"""CMA-ES (DESIGN §7): the gradient-free baseline of the fits, and the hard-controller stage.
+
+A plain (μ/μ_w, λ)-CMA-ES (Hansen 2016, "The CMA Evolution Strategy: A Tutorial",
+arXiv:1604.00772, default strategy parameters of its Table 1: weighted recombination, cumulative
+step-size adaptation, rank-one and rank-μ covariance updates) written out in NumPy, because no
+maintained CMA-ES library (evosax, cma, nevergrad) is in the environment. It works on the same
+unconstrained coordinates ``u`` as :func:`walknet_jax.fit.fit` (``θ = lo + (hi − lo)·sigmoid(u)``),
+so bounds hold by construction, and it evaluates each generation as one jitted, vmapped call of
+the loss — the loss may be anything finite-valued and need not be differentiable (the hard
+controller's piecewise-constant gait statistics included). Non-finite losses rank last.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from walknet_jax import fit
+
+
+@dataclasses.dataclass(frozen=True)
+class CMAConfig:
+    """CMA-ES settings (static).
+
+    Attributes:
+        generations: number of generations (each one vmapped loss call of ``popsize`` points).
+        popsize: λ, points per generation (None: Hansen's default 4 + ⌊3 ln P⌋).
+        sigma0: initial step size in unconstrained units.
+        seed: NumPy seed of the samples.
+        tol_sigma: stop when the step size falls below this.
+    """
+
+    generations: int = 40
+    popsize: int | None = None
+    sigma0: float = 0.5
+    seed: int = 0
+    tol_sigma: float = 1e-4
+
+
+@dataclasses.dataclass
+class CMAResult:
+    """Outcome of :func:`cmaes`.
+
+    Attributes:
+        theta: (P,) best physical values seen; ``loss`` its loss.
+        history: (G,) best loss so far after each generation.
+        history_wall_s: (G,) cumulative wall time after each generation, s (compile included
+            in the first).
+        evaluations: loss evaluations made.
+        wall_s: total wall time, s.
+    """
+
+    theta: np.ndarray
+    loss: float
+    history: np.ndarray
+    history_wall_s: np.ndarray
+    evaluations: int
+    wall_s: float
+
+
+def cmaes(
+    loss_fn: Callable[[jax.Array], jax.Array],
+    specs: tuple[fit.ParamSpec, ...],
+    theta0,
+    cfg: CMAConfig = CMAConfig(),
+    batched_loss: Callable | None = None,
+    progress: Callable[[int, float], None] | None = None,
+) -> CMAResult:
+    """Minimise ``loss_fn`` with CMA-ES from the physical start ``theta0`` (P,).
+
+    Args:
+        loss_fn: pure JAX ``loss(theta (P,)) -> scalar``; jitted and vmapped over a generation.
+        specs: the free parameters (bounds of the reparametrisation).
+        theta0: (P,) physical start (the initial mean).
+        cfg: settings.
+        batched_loss: optional already-jitted ``(λ, P) -> (λ,)`` loss (reuse across calls to
+            avoid recompiling); default ``jit(vmap(loss_fn))``.
+        progress: optional callback ``(generation, best loss so far)``.
+
+    Returns:
+        CMAResult (best point, best-so-far history with wall times).
+    """
+    specs = tuple(specs)
+    n = len(specs)
+    lam = cfg.popsize or 4 + int(3 * math.log(n))
+    mu = lam // 2
+    w = math.log(mu + 0.5) - np.log(np.arange(1, mu + 1))
+    w = w / w.sum()
+    mueff = 1.0 / np.sum(w**2)
+    cc = (4 + mueff / n) / (n + 4 + 2 * mueff / n)
+    cs = (mueff + 2) / (n + mueff + 5)
+    c1 = 2 / ((n + 1.3) ** 2 + mueff)
+    cmu = min(1 - c1, 2 * (mueff - 2 + 1 / mueff) / ((n + 2) ** 2 + mueff))
+    damps = 1 + 2 * max(0.0, math.sqrt((mueff - 1) / (n + 1)) - 1) + cs
+    chin = math.sqrt(n) * (1 - 1 / (4 * n) + 1 / (21 * n**2))
+
+    to_phys = jax.jit(lambda u: fit.to_physical(specs, u))
+    f = batched_loss or jax.jit(jax.vmap(loss_fn))
+    rng = np.random.default_rng(cfg.seed)
+    mean = np.asarray(fit.to_unconstrained(specs, np.asarray(theta0, np.float32)), float)
+    sigma, cov = cfg.sigma0, np.eye(n)
+    pc, ps = np.zeros(n), np.zeros(n)
+    best_u, best = mean.copy(), math.inf
+    hist, walls, evals = [], [], 0
+    start = time.perf_counter()
+    for g in range(cfg.generations):
+        vals_, vecs = np.linalg.eigh(cov)
+        d = np.sqrt(np.maximum(vals_, 1e-20))
+        z = rng.standard_normal((lam, n))
+        y = z * d @ vecs.T  # y ~ N(0, C)
+        x = mean + sigma * y
+        loss = np.asarray(f(to_phys(jnp.asarray(x, jnp.float32))), float)
+        evals += lam
+        loss = np.where(np.isfinite(loss), loss, np.inf)
+        order = np.argsort(loss)
+        if loss[order[0]] < best:
+            best, best_u = float(loss[order[0]]), x[order[0]].copy()
+        y_sel = y[order[:mu]]
+        y_w = w @ y_sel
+        mean = mean + sigma * y_w
+        c_inv_sqrt = vecs @ np.diag(1 / d) @ vecs.T
+        ps = (1 - cs) * ps + math.sqrt(cs * (2 - cs) * mueff) * (c_inv_sqrt @ y_w)
+        hsig = np.linalg.norm(ps) / math.sqrt(1 - (1 - cs) ** (2 * (g + 1))) / chin < 1.4 + 2 / (
+            n + 1
+        )
+        pc = (1 - cc) * pc + hsig * math.sqrt(cc * (2 - cc) * mueff) * y_w
+        rank_mu = (y_sel.T * w) @ y_sel
+        cov = (
+            (1 - c1 - cmu) * cov
+            + c1 * (np.outer(pc, pc) + (1 - hsig) * cc * (2 - cc) * cov)
+            + cmu * rank_mu
+        )
+        cov = (cov + cov.T) / 2
+        sigma *= math.exp((cs / damps) * (np.linalg.norm(ps) / chin - 1))
+        hist.append(best)
+        walls.append(time.perf_counter() - start)
+        if progress is not None:
+            progress(g, best)
+        if sigma < cfg.tol_sigma:
+            break
+    return CMAResult(
+        theta=np.asarray(to_phys(jnp.asarray(best_u, jnp.float32)), float),
+        loss=best,
+        history=np.asarray(hist),
+        history_wall_s=np.asarray(walls),
+        evaluations=evals,
+        wall_s=time.perf_counter() - start,
+    )
