@@ -18,11 +18,16 @@ scripted sensor streams.
 from __future__ import annotations
 
 import jax.numpy as jnp
+import numpy as np
 
 from walknet_jax import gates, motivation, pep, rule6, rules, stance_net, swing_net, target_net
 from walknet_jax import swing_reflexes as reflexes
 from walknet_jax import types as T
 from walknet_jax.types import Commands, Config, ControllerState, Params, Sensors
+
+#: (N_RULES, 1, 1) masks of the rule-4 and middle-leg rows of the channel arrays.
+_RULE4_ROW = (np.asarray(T.RULE_NAMES) == "rule4")[:, None, None]
+_MIDDLE_LEG_ROW = (np.asarray(T.RULE_NAMES) == "middle_leg")[:, None, None]
 
 
 def init_controller(params: Params, cfg: Config) -> ControllerState:
@@ -58,17 +63,10 @@ def init_controller(params: Params, cfg: Config) -> ControllerState:
 def _channel_drive(masks, o_direction, o_target, both, missing_middle) -> jnp.ndarray:
     """(N_RULES, 6, 6) drive of one walking direction's channels (its edges ``masks``)."""
     drive = o_direction * both
-    # Channel order: rules 1, 2, 3, 4, 5, middle-leg influence (types.RULE_NAMES).
-    base = jnp.stack(
-        [
-            drive,
-            drive,
-            drive,
-            o_target[None, :] * both,
-            drive,
-            drive * missing_middle[None, :],
-        ]
-    )
+    # Channel order: rules 1, 2, 3, 4, 5, middle-leg influence (types.RULE_NAMES). Rows chosen
+    # by constant masks, not stacked: a stack in this (batch, 6, 6, 6) fusion is slow on CPU.
+    base = jnp.where(_RULE4_ROW, o_target[None, :] * both, drive)
+    base = jnp.where(_MIDDLE_LEG_ROW, drive * missing_middle[None, :], base)
     return masks * base
 
 
