@@ -39,7 +39,9 @@ HOLE_DEPTH, HOLE_X, HOLE_HALF_Y = 0.08, (0.10, 0.34), 0.10
 BAR_HEIGHT, BAR_X, BAR_THICKNESS = 0.08, 0.32, 0.03
 #: The reflex must lift the foot at least this much above a normal swing's apex, m.
 MIN_EXTRA_LIFT = 0.05
-OBSTACLE_HEIGHTS = (0.04, 0.06, 0.08, 0.10, 0.12)
+#: Bar heights of the obstacle sweep, m: below the trunk's underside (0.21 m above the floor at
+#: the desired body height), since only feet and shanks collide with a bar.
+OBSTACLE_HEIGHTS = (0.04, 0.06, 0.08, 0.10, 0.12, 0.14, 0.16)
 LEG_LENGTH = float(legs.FEMUR_LENGTH + legs.TIBIA_LENGTH)
 #: Desired body height of the preset, m.
 BODY_HEIGHT = float(presets.get_preset(PRESET).stance.body_height)
