@@ -207,3 +207,22 @@ def test_cmaes_finds_toy_optimum_inside_bounds():
     nan_loss = lambda th: jnp.where(th[0] > 1.8, jnp.nan, loss(th))
     res = fit_cma.cmaes(nan_loss, specs, [0.2, 0.8], fit_cma.CMAConfig(generations=80, seed=1))
     np.testing.assert_allclose(res.theta, target, atol=0.02)
+
+
+@pytest.mark.slow
+def test_fly_fit_hard_controller_meets_clip():
+    """CMA-ES on the hard controller's statistics (the fly fit's hard stage, from the preset's
+    values): swing-onset phases within 0.05 of the clip's and duty within 0.05 (gait.py)."""
+    from walknet_jax import fit_cma, fit_targets
+
+    problem = fit_targets.fly_problem()
+    loss = problem.hard_loss
+    cfg = fit_cma.CMAConfig(generations=40, popsize=16, sigma0=0.5)
+    res = fit_cma.cmaes(loss, problem.specs, problem.init, cfg)
+    (hard,), _ = fit_targets.hard_stats(problem, res.theta)
+    for k in fit_targets.PHASES:
+        assert gait.circular_distance(hard[k], problem.targets[k]) < 0.05, (k, hard[k])
+    assert abs(hard["duty"] - problem.targets["duty"]) < 0.05
+    lo = np.array([s.lo for s in problem.specs])
+    hi = np.array([s.hi for s in problem.specs])
+    assert np.all((res.theta >= lo) & (res.theta <= hi))

@@ -291,11 +291,14 @@ def cmd_fit(args) -> int:
             grad=args.grad,
             seed=args.seed,
             progress=not args.no_progress,
+            hard_generations=args.hard_generations,
+            hard_random=args.hard_random,
         )
     except ValueError as err:
         raise SystemExit(f"error: {err}") from None
     params = {k: round(v["value"], 4) for k, v in doc["fitted_params"].items()}
-    print(json.dumps({"target": args.target, "best_loss": doc["best_loss"], "params": params}))
+    losses = {"best_loss": doc["best_loss"], "hard_best_loss": doc.get("hard_best_loss")}
+    print(json.dumps({"target": args.target} | losses | {"params": params}))
     print(f"wrote {Path(args.out) / 'fit.json'}, params.json, loss.png, before_after.png")
     return 0
 
@@ -397,6 +400,20 @@ def build_parser() -> argparse.ArgumentParser:
         help="gradient: 'es' smoothed estimate (default) or 'ad' autodiff (short horizons only)",
     )
     fit.add_argument("--seed", type=int, default=0, help="seed of starts and ES perturbations")
+    fit.add_argument(
+        "--hard-generations",
+        type=int,
+        default=40,
+        help="CMA-ES generations per start of the hard-controller stage (fly, stick; 0: none; "
+        "default 40)",
+    )
+    fit.add_argument(
+        "--hard-random",
+        type=int,
+        default=0,
+        help="extra random starts of the hard stage (besides the 2 best relaxed ones and the "
+        "preset; default 0)",
+    )
     fit.add_argument("--no-progress", action="store_true", help="hide the progress line")
     fit.set_defaults(func=cmd_fit)
 

@@ -3,7 +3,12 @@
 ``DIR/fit.json`` has the keys ``target``, ``fitted_params``, ``target_stats``, ``fitted_stats``
 (the hard controller's ``gait.summarize`` at the fitted values, DESIGN §6.1 names),
 ``loss_history`` (best loss so far of the best start, per step), plus ``initial_stats``,
-``fitted_stats_soft``, ``loss_history_all`` (S starts), ``wall_s``, ``settings``. Also written:
+``fitted_stats_soft``, ``loss_history_all`` (S starts), ``wall_s``, ``settings``; targets with a
+hard stage (fly) also ``relaxed_params`` / ``relaxed_stats_hard`` (the relaxed fit's best values
+and the hard controller's statistics there), ``hard_stage`` (CMA-ES runs on the hard
+controller's statistics), ``hard_best_loss`` and ``hard_stage_wall_s`` (``best_loss`` stays the
+relaxed loss); ``fitted_params`` are then the hard stage's
+best. Also written:
 ``params.json`` (fitted values with units, bounds and Params paths), ``loss.png`` (loss vs step
 and vs wall time), ``before_after.png`` (footfall diagrams and statistics before / after) and
 the resumable checkpoint.
@@ -15,10 +20,11 @@ import dataclasses
 import json
 from pathlib import Path
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
-from walknet_jax import fit, fit_targets
+from walknet_jax import fit, fit_cma, fit_targets
 
 #: Statistics shown and compared (DESIGN §6.1 names + Dürr groups for the stick target).
 SHOWN = ("period_s", "swing_s", "stance_s", "duty", *fit_targets.PHASES, "speed_mps")
@@ -52,8 +58,55 @@ def _merge(hard: list[dict]) -> dict:
     return out
 
 
-def plot(result: fit.FitResult, problem, before, after, stats, path: Path) -> None:
-    """loss.png and before_after.png (``stats``: (before, after) statistics dicts)."""
+def hard_stage(
+    problem, result: fit.FitResult, generations: int, popsize: int, seed: int, n_random: int = 0
+):
+    """CMA-ES on the hard controller's statistics (``problem.hard_loss``) after the relaxed
+    fit: one run from each of the two best relaxed starts, one from the preset's values and
+    ``n_random`` from random points (``fit.random_starts``, seed ``seed + 1``).
+
+    The relaxed window's optimum need not be the hard controller's (the relaxed loss sees a
+    smoothed, shorter, differently started rollout; with weak contralateral coupling the hard
+    controller's left-right phase may settle elsewhere), so the reported fit optimises the
+    hard statistics directly, gradient-free.
+
+    Returns:
+        (theta (P,), info dict: per-run start, loss, history and wall time).
+    """
+    loss = problem.hard_loss
+    batched = jax.jit(jax.vmap(loss))
+    order = np.argsort(np.where(np.isfinite(result.best_loss), result.best_loss, np.inf))
+    starts = [(f"relaxed start {k}", result.best_theta[k]) for k in order[:2]]
+    starts.append(("preset", problem.init))
+    rand = fit.random_starts(problem.specs, n_random, seed=seed + 1) if n_random else []
+    starts += [(f"random {k}", th) for k, th in enumerate(rand)]
+    runs = []
+    for k, (label, th0) in enumerate(starts):
+        cfg = fit_cma.CMAConfig(generations, popsize, sigma0=0.5, seed=seed + k)
+        th0 = np.clip(th0, [s.lo for s in problem.specs], [s.hi for s in problem.specs])
+        start_loss = float(batched(jnp.asarray([th0], jnp.float32))[0])
+        r = fit_cma.cmaes(loss, problem.specs, th0, cfg, batched_loss=batched)
+        runs.append(
+            {
+                "start": label,
+                "start_theta": th0,
+                "start_loss": start_loss,
+                "theta": r.theta,
+                "loss": r.loss,
+                "history": r.history,
+                "history_wall_s": r.history_wall_s,
+                "evaluations": r.evaluations,
+            }
+        )
+    best = min(runs, key=lambda r: r["loss"])
+    info = {"method": "CMA-ES on hard gait statistics", "settings": dataclasses.asdict(cfg)}
+    info["settings"].pop("seed")
+    return np.asarray(best["theta"]), info | {"runs": runs, "best_start": best["start"]}
+
+
+def plot(result: fit.FitResult, problem, before, after, stats, path: Path, hard=None) -> None:
+    """loss.png and before_after.png (``stats``: (before, after) statistics dicts; ``hard``: the
+    hard stage's info, drawn as a third panel)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -61,13 +114,18 @@ def plot(result: fit.FitResult, problem, before, after, stats, path: Path) -> No
 
     from walknet_jax import plots
 
-    fig, ax = plt.subplots(1, 2, figsize=(10, 3.6))
+    fig, ax = plt.subplots(1, 3 if hard else 2, figsize=(15 if hard else 10, 3.6))
     hist = result.history
     for k in range(hist.shape[1]):
         ax[0].semilogy(hist[:, k], lw=0.8, alpha=0.7)
         ax[1].semilogy(result.history_wall_s, hist[:, k], lw=0.8, alpha=0.7)
-    ax[0].set(xlabel="step", ylabel="loss", title=f"{problem.name}: {hist.shape[1]} starts")
-    ax[1].set(xlabel="wall time (s)", ylabel="loss")
+    ax[0].set(xlabel="step", ylabel="relaxed loss", title=f"{problem.name}: {hist.shape[1]} starts")
+    ax[1].set(xlabel="wall time (s)", ylabel="relaxed loss")
+    if hard:
+        for r in hard["runs"]:
+            ax[2].semilogy(r["history_wall_s"], r["history"], label=r["start"])
+        ax[2].set(xlabel="wall time (s)", ylabel="hard loss (best so far)", title="hard stage")
+        ax[2].legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path / "loss.png", dpi=110)
     plt.close(fig)
@@ -114,8 +172,16 @@ def run(
     grad: str = "es",
     seed: int = 0,
     progress: bool = True,
+    hard_generations: int = 40,
+    hard_popsize: int = 16,
+    hard_random: int = 0,
 ) -> dict:
-    """Fit ``target`` and write the outputs to ``out``; returns the fit.json dict."""
+    """Fit ``target`` and write the outputs to ``out``; returns the fit.json dict.
+
+    Targets with ``problem.hard_loss`` (fly, stick) get a second, hard-controller stage
+    (:func:`hard_stage`, ``hard_generations`` CMA-ES generations of ``hard_popsize`` per
+    start, ``hard_random`` extra random starts; ``hard_generations=0``: none).
+    """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     problem = fit_targets.get_problem(target)
@@ -130,7 +196,12 @@ def run(
     result = fit.fit(problem.loss, problem.specs, init, cfg, checkpoint_dir=out, progress=show)
     if progress:
         print()
-    theta = result.theta
+    theta = soft_theta = result.theta
+    hard = None
+    if problem.hard_loss is not None and hard_generations > 0:
+        theta, hard = hard_stage(problem, result, hard_generations, hard_popsize, seed, hard_random)
+        if progress:
+            print(f"hard stage: loss {min(r['loss'] for r in hard['runs']):.4g}")
     before = fit_targets.hard_stats(problem, problem.init)
     after = fit_targets.hard_stats(problem, theta)
     if problem.name == "stick":
@@ -138,7 +209,7 @@ def run(
         initial = stick_hard(problem, before[0]) | {"per_velocity": before[0]}
     else:
         fitted, initial = _merge(after[0]), _merge(before[0])
-    plot(result, problem, before, after, (initial, fitted), out)
+    plot(result, problem, before, after, (initial, fitted), out, hard)
     params = {
         s.name: {"value": float(v), "unit": s.unit, "bounds": [s.lo, s.hi], "path": s.path}
         | ({"index": s.index} if s.index is not None else {})
@@ -155,9 +226,16 @@ def run(
         "initial_params": dict(zip([s.name for s in problem.specs], problem.init)),
         "initial_stats": initial,
         "fitted_stats_soft": _scalars(problem.stats(jnp.asarray(theta, jnp.float32))),
+        "relaxed_params": dict(zip([s.name for s in problem.specs], soft_theta)),
+        "relaxed_stats_hard": _merge(fit_targets.hard_stats(problem, soft_theta)[0])
+        if hard
+        else None,
+        "hard_stage": hard,
+        "hard_best_loss": min(r["loss"] for r in hard["runs"]) if hard else None,
         "best_loss": float(result.best_loss[result.best_start]),
         "loss_history_all": result.history,
         "wall_s": result.history_wall_s[-1] if result.history_wall_s.size else 0.0,
+        "hard_stage_wall_s": sum(r["history_wall_s"][-1] for r in hard["runs"]) if hard else 0.0,
         "settings": dataclasses.asdict(cfg) | {"starts": starts},
     }
     if problem.truth is not None:

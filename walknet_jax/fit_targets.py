@@ -112,6 +112,9 @@ class Problem:
         targets: target statistics (floats, DESIGN §6.1 names where they exist).
         velocities: velocities of the hard check, m/s (None: the base velocity).
         truth: true theta (synthetic target only).
+        hard_loss: ``loss(theta) -> scalar`` of the **hard** controller's statistics (pure
+            JAX, piecewise constant) for the gradient-free hard stage after the relaxed fit
+            (``fit_report.hard_stage``); None: no hard stage.
     """
 
     name: str
@@ -122,6 +125,7 @@ class Problem:
     targets: dict
     velocities: tuple[float, ...] | None = None
     truth: tuple[float, ...] | None = None
+    hard_loss: Callable | None = None
 
     @property
     def init(self) -> np.ndarray:
@@ -143,7 +147,11 @@ SYNTHETIC_SCALES = {"swing_s": 0.005, "stance_s": 0.01, "period_s": 0.01, "speed
 
 
 def synthetic(win: Window = Window(), truth=SYNTHETIC_TRUTH) -> Problem:
-    """Recovery problem: targets simulated (same window) at ``truth`` from the tuned preset."""
+    """Recovery problem: targets simulated (same window) at ``truth`` from the tuned preset.
+
+    Free: velocity, swing gain and a PEP shift — body parameters, not rule parameters: rule
+    parameters change the relaxed gait discontinuously (``results/fit/README.md``).
+    """
     base = presets.get_preset("tuned", 0.7)
     stats = lambda th: model_stats(apply_specs(base, SYNTHETIC_SPECS, th), win)
     target = {k: float(v) for k, v in stats(jnp.asarray(truth)).items() if jnp.ndim(v) == 0}
@@ -181,6 +189,7 @@ def fly_problem(win: Window = Window()) -> Problem:
         loss=lambda th: stat_loss(stats(th), target, FLY_SCALES),
         stats=stats,
         targets=target,
+        hard_loss=hard_loss(base, FLY_SPECS, target, FLY_SCALES),
     )
 
 
@@ -221,6 +230,29 @@ def stick_loss(stats: dict) -> jax.Array:
     return total
 
 
+def stick_hard_stats(
+    theta, base: Params, velocities=STICK_VELOCITIES, duration: float = 20.0, transient: float = 5.0
+) -> dict:
+    """:func:`stick_stats` of the **hard** controller (pure JAX; for ``fit_cma``): per velocity
+    :func:`hard_window_stats` and the Dürr groups of the hard record after ``transient``."""
+    cfg = Config(duration=duration)
+    t0 = round(transient / cfg.ctrl_dt)
+    per = []
+    for v in velocities:
+        p = apply_specs(base.replace(velocity=jnp.float32(v)), STICK_SPECS, theta)
+        sw = rollout.simulate(p, cfg, jax.random.key(0))[1].swinging[t0:]
+        st = gait_soft.soft_summary(sw, cfg.ctrl_dt)
+        per.append(st | duerr_groups(sw, cfg.ctrl_dt))
+    out = {k: jnp.mean(jnp.stack([p[k] for p in per])) for k in DUERR_RANGES}
+    swing = jnp.stack([p["swing_s"] for p in per])
+    stance = jnp.stack([p["stance_s"] for p in per])
+    lv = jnp.log(jnp.asarray(velocities))
+    lv = lv - lv.mean()
+    out["stance_slope"] = jnp.sum(lv * (jnp.log(stance) - jnp.log(stance).mean())) / jnp.sum(lv**2)
+    out["swing_cv"] = jnp.std(swing) / jnp.mean(swing)
+    return out
+
+
 def stick_problem(win: Window = Window(warmup=4.0, window=10.0)) -> Problem:
     """Stick insect: Dürr 2005 ranges, swing ≈ constant, stance ∝ 1/v (slope −1 in log–log)."""
     base = presets.get_preset("tuned")
@@ -237,6 +269,7 @@ def stick_problem(win: Window = Window(warmup=4.0, window=10.0)) -> Problem:
         stats=stats,
         targets=targets,
         velocities=STICK_VELOCITIES,
+        hard_loss=lambda th: stick_loss(stick_hard_stats(th, base)),
     )
 
 
@@ -246,6 +279,37 @@ def get_problem(name: str, win: Window | None = None) -> Problem:
     if name not in makers:
         raise ValueError(f"unknown fit target {name!r}; targets are {', '.join(makers)}")
     return makers[name]() if win is None else makers[name](win)
+
+
+def hard_window_stats(
+    params: Params, duration: float = 20.0, transient: float = 5.0, key: int = 0
+) -> dict:
+    """``gait_soft.soft_summary`` of the **hard** controller's 0/1 swing record (pure JAX).
+
+    The same rollout as :func:`hard_stats` (``rollout.simulate``, ``Config(duration)``, the
+    record after ``transient``); on hard records the soft estimators agree with ``gait.py`` to
+    about 0.02 (``tests/test_fit.py``). Piecewise constant in the parameters: use it with a
+    gradient-free optimiser (``fit_cma``).
+    """
+    cfg = Config(duration=duration)
+    rec = rollout.simulate(params, cfg, jax.random.key(key))[1]
+    t0 = round(transient / cfg.ctrl_dt)
+    stats = gait_soft.soft_summary(rec.swinging[t0:], cfg.ctrl_dt)
+    stats["speed_mps"] = (rec.x[-1] - rec.x[t0]) / ((rec.x.shape[0] - 1 - t0) * cfg.ctrl_dt)
+    return stats
+
+
+def hard_loss(
+    base: Params, specs, targets: dict, scales: dict, duration: float = 20.0, transient: float = 5.0
+):
+    """``loss(theta)`` of the hard controller's statistics (:func:`hard_window_stats`) against
+    ``targets`` (:func:`stat_loss`; single-velocity problems)."""
+
+    def loss(theta):
+        st = hard_window_stats(apply_specs(base, specs, theta), duration, transient)
+        return stat_loss(st, targets, scales)
+
+    return loss
 
 
 def hard_stats(problem: Problem, theta, duration: float = 20.0, transient: float = 5.0):
