@@ -12,6 +12,14 @@ terrain variants of the same model (``terrain.py``):
   A normal swing (apex 6–7 cm) hits it; with the reflex each leg retracts, lifts and steps over;
   without it the legs step against the bar and the animal gets stuck.
 * ``obstacle`` — the same for bars of several heights, with and without the reflex.
+
+Measured (full runs, ``results/scenarios/<name>/``): the searching leg touches down 8.1 cm below
+the floor after a 0.57 s swing (normal 0.24 s; without searching a 0.78 s swing ends on the pit
+wall 3.3 cm down), speed 0.202 → 0.197 m/s; the 8 cm bar is crossed by 6/6 legs with the reflex
+(each reflex swing 8.6–15.1 cm above the normal 5.4 cm apex, 0.157 m/s, no fall) and by 0/6
+without (0.034 m/s); bars up to 12 cm (0.6 body heights, 0.21 leg lengths) are crossed by all
+legs without a fall (14 cm: crossed, but the body fell; 16 cm: 5/6), without the reflex none of
+4–16 cm by all legs within 10 s. The trunk does not collide with bars (heights < 0.21 m).
 """
 
 from __future__ import annotations
