@@ -100,8 +100,10 @@ def tarsus_stimulus(
     Returns:
         (6, 6) ``max(touch, external)``: touch = k's foot within ``radius`` of s's foot.
     """
-    xy = foot_positions[:, :2]
-    dist = jnp.sqrt(jnp.sum((xy[:, None, :] - xy[None, :, :]) ** 2, axis=-1) + 1e-12)
+    # x and y separately: no reduction over a size-2 axis (slow on CPU in batched rollouts).
+    x, y = foot_positions[:, 0], foot_positions[:, 1]
+    dx, dy = x[:, None] - x[None, :], y[:, None] - y[None, :]
+    dist = jnp.sqrt(dx * dx + dy * dy + 1e-12)
     touch = gates.above(r6.radius - dist, cfg, 0.01) * contact[:, None]
     lo, hi = r6.stimulus_window[0], r6.stimulus_window[1]
     external = r6.stimulus * gates.window(time, lo, hi, cfg, 0.1)
