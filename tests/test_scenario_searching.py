@@ -1,8 +1,8 @@
 """Searching in a pit and the levator reflex at a bar on the MJX body (issue 8, seed Sect. 4.2).
 
 The scenarios of ``walknet_jax/scenarios/searching.py`` in their quick versions: one compiled
-batch of two runs (reflex off / on) per terrain. The bar scenario (10 s simulated, > 40 s) is
-marked slow.
+batch of two runs (reflex off / on) per terrain, each about 50 s with its compilation on the
+shared 2-core CPU, so both are marked slow; the flat-ground test (kinematic body, ~6 s) is not.
 The flat-ground test checks that the reflexes, switched on, leave an undisturbed walk unchanged.
 """
 
@@ -28,6 +28,7 @@ def bar(tmp_path_factory):
     return searching.run_levator(tmp_path_factory.mktemp("levator"), quick=True)
 
 
+@pytest.mark.slow
 def test_searching_leg_finds_the_pit_bottom(pit):
     m = pit.metrics
     assert m["search_hole_steps"] >= 1, m
@@ -38,6 +39,7 @@ def test_searching_leg_finds_the_pit_bottom(pit):
     assert min(m["search_hole_swing_s"]) > m["normal_swing_s_median"] + 0.1, m
 
 
+@pytest.mark.slow
 def test_without_searching_the_leg_never_reaches_the_bottom(pit):
     m = pit.metrics
     # The leg hangs at its swing target (3 cm below the floor) until the pit's wall stops it.
@@ -45,6 +47,7 @@ def test_without_searching_the_leg_never_reaches_the_bottom(pit):
     assert m["no_search_R1_swing_s"] > 2 * m["normal_swing_s_median"], m
 
 
+@pytest.mark.slow
 def test_walking_goes_on_after_the_pit(pit):
     m = pit.metrics
     assert not m["fell"], m
