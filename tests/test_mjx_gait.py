@@ -74,16 +74,25 @@ def test_period_falls_and_swing_stays_put(continuum):
     assert np.all(np.abs(fast["swing_s"].to_numpy() - slow["swing_s"].median()) < 0.08)
 
 
-def test_tuned_mjx_differs_from_tuned_only_in_speed_coupling():
-    """Every difference of the MJX preset from ``tuned`` is documented in ``presets.tuned_mjx``."""
+def test_tuned_mjx_differences_are_the_documented_ones():
+    """``tuned_mjx`` = the first tuned preset without speed coupling; ``tuned`` = the same plus
+    its rule-2 change (both documented in ``presets``)."""
     mjx_p, kin_p = presets.get_preset("tuned_mjx"), presets.get_preset("tuned")
-    flat_m = jax.tree_util.tree_leaves_with_path(mjx_p)
-    flat_k = dict(jax.tree_util.tree_leaves_with_path(kin_p))
-    differing = [
-        jax.tree_util.keystr(path)
-        for path, leaf in flat_m
-        if not np.array_equal(np.asarray(leaf), np.asarray(flat_k[path]))
-    ]
-    assert differing == [".stance.leg_speed_coupling"], differing
+    first = presets._tuned_2013()
+
+    def differing(a, b):
+        flat_b = dict(jax.tree_util.tree_leaves_with_path(b))
+        return sorted(
+            jax.tree_util.keystr(path)
+            for path, leaf in jax.tree_util.tree_leaves_with_path(a)
+            if not np.array_equal(np.asarray(leaf), np.asarray(flat_b[path]))
+        )
+
+    assert differing(mjx_p, first) == [".stance.leg_speed_coupling"]
     assert float(mjx_p.stance.leg_speed_coupling) == 0.0
+    assert differing(kin_p, first) == [
+        ".rules.r1_stance_ratio",
+        ".rules.r2_shift",
+        ".rules.r2_start",
+    ]
     assert presets.VELOCITY_RANGE["tuned_mjx"] == presets.VELOCITY_RANGE["tuned"]
