@@ -4,7 +4,7 @@
 (the hard controller's ``gait.summarize`` at the fitted values, DESIGN §6.1 names),
 ``loss_history`` (best loss so far of the best start, per step), plus ``initial_stats``,
 ``fitted_stats_soft``, ``loss_history_all`` (S starts), ``wall_s``, ``settings``; targets with a
-hard stage (fly) also ``relaxed_params`` / ``relaxed_stats_hard`` (the relaxed fit's best values
+hard stage (fly, stick) also ``relaxed_params`` / ``relaxed_stats_hard`` (the relaxed fit's best values
 and the hard controller's statistics there), ``hard_stage`` (CMA-ES runs on the hard
 controller's statistics), ``hard_best_loss`` and ``hard_stage_wall_s`` (``best_loss`` stays the
 relaxed loss); ``fitted_params`` are then the hard stage's
@@ -52,7 +52,7 @@ def _merge(hard: list[dict]) -> dict:
     """One velocity: its summary; several: numeric mean + per-velocity list."""
     if len(hard) == 1:
         return hard[0]
-    keys = [k for k, v in hard[0].items() if isinstance(v, float)]
+    keys = [k for k, v in hard[0].items() if isinstance(v, float) and np.isfinite(v)]
     out = {k: float(np.nanmean([h[k] for h in hard])) for k in keys}
     out["per_velocity"] = hard
     return out
@@ -204,11 +204,13 @@ def run(
             print(f"hard stage: loss {min(r['loss'] for r in hard['runs']):.4g}")
     before = fit_targets.hard_stats(problem, problem.init)
     after = fit_targets.hard_stats(problem, theta)
-    if problem.name == "stick":
-        fitted = stick_hard(problem, after[0]) | {"per_velocity": after[0]}
-        initial = stick_hard(problem, before[0]) | {"per_velocity": before[0]}
-    else:
-        fitted, initial = _merge(after[0]), _merge(before[0])
+
+    def summary(hard_list):
+        if problem.name == "stick":
+            return stick_hard(problem, hard_list) | {"per_velocity": hard_list}
+        return _merge(hard_list)
+
+    fitted, initial = summary(after[0]), summary(before[0])
     plot(result, problem, before, after, (initial, fitted), out, hard)
     params = {
         s.name: {"value": float(v), "unit": s.unit, "bounds": [s.lo, s.hi], "path": s.path}
@@ -227,7 +229,7 @@ def run(
         "initial_stats": initial,
         "fitted_stats_soft": _scalars(problem.stats(jnp.asarray(theta, jnp.float32))),
         "relaxed_params": dict(zip([s.name for s in problem.specs], soft_theta)),
-        "relaxed_stats_hard": _merge(fit_targets.hard_stats(problem, soft_theta)[0])
+        "relaxed_stats_hard": summary(fit_targets.hard_stats(problem, soft_theta)[0])
         if hard
         else None,
         "hard_stage": hard,
