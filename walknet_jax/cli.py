@@ -386,8 +386,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="fit parameters to synthetic, fly or stick-insect targets (DESIGN §7)",
         description="Multi-start fit (optax Adam, gradient clipping, bounded parameters, early "
         "stopping, resumable checkpoint in --out) of a relaxed, truncated Walknet rollout "
-        "(tuned preset, kinematic body) to target gait statistics; writes DIR/fit.json, "
-        "params.json, loss.png, before_after.png.",
+        "(tuned preset, kinematic body) to target gait statistics, then (fly, stick) CMA-ES on "
+        "the hard controller's statistics; writes DIR/fit.json, params.json, loss.png, "
+        "before_after.png.",
     )
     fit.add_argument("--target", required=True, choices=("synthetic", "fly", "stick"))
     fit.add_argument("--out", default="results/fit", help="output directory")

@@ -17,10 +17,13 @@ Two gradient estimators share everything else:
 
 - ``grad='ad'``: reverse-mode automatic differentiation through the relaxed rollout;
 - ``grad='es'``: antithetic Gaussian smoothing (evolution-strategies estimate of the gradient of
-  the loss smoothed at scale ``es_sigma`` in ``u``), the gradient-free baseline. The relaxed
+  the loss smoothed at scale ``es_sigma`` in ``u``), gradient-free. The relaxed
   Walknet rollout is only piecewise smooth (``relax`` lists the hard decisions left) and its
   gradients explode over windows longer than about a second, so the long-window fits of
   ``walknet fit`` use ``'es'``; ``'ad'`` is exact on short horizons (tests).
+
+The fully gradient-free baseline is CMA-ES (``fit_cma``), on the same bounded coordinates;
+``fit_compare`` compares the three on one loss (loss vs wall time).
 """
 
 from __future__ import annotations
