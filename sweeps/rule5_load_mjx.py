@@ -21,7 +21,6 @@ from pathlib import Path
 
 import jax
 import jax.numpy as jnp
-import mujoco
 import numpy as np
 import pandas as pd
 
@@ -72,13 +71,10 @@ def main(argv=None) -> int:
     params = params.replace(
         rules=params.rules.replace(r5_pep_gain=jnp.asarray(gain_col, jnp.float32))
     )
-    info = mjx_body.model_info(cfg)
-    coxa = mujoco.mj_name2id(info.mj_model, mujoco.mjtObj.mjOBJ_BODY, "L2_coxa")
 
     def one(p, force, key):
         ctrl, body = rollout.initial_state(p, cfg, key)
-        xfrc = body.data.xfrc_applied.at[coxa, 2].set(-force)
-        body = body.replace(data=body.data.replace(xfrc_applied=xfrc))
+        body = mjx_body.press_down(cfg, body, "L2_coxa", force)
         return rollout.simulate(p, cfg, key, carry=(ctrl, body))[1]
 
     keys = jax.random.split(jax.random.key(0), len(gain_col))

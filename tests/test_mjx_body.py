@@ -263,14 +263,11 @@ def walking():
 
     cfg = Config(body="mjx", duration=6.0)
     base = presets.get_preset("seed2013").replace(velocity=jnp.float32(0.2))
-    info = mjx_body.model_info(cfg)
-    coxa = mujoco.mj_name2id(info.mj_model, mujoco.mjtObj.mjOBJ_BODY, "L2_coxa")
 
     def one(p, force):
         key = jax.random.key(0)
         ctrl, body = rollout.initial_state(p, cfg, key)
-        xfrc = body.data.xfrc_applied.at[coxa, 2].set(-force)
-        body = body.replace(data=body.data.replace(xfrc_applied=xfrc))
+        body = mjx_body.press_down(cfg, body, "L2_coxa", force)
         return rollout.simulate(p, cfg, key, carry=(ctrl, body))[1]
 
     rec = jax.jit(jax.vmap(one))(rollout.batch_params(base, 2), jnp.array([0.0, 120.0]))

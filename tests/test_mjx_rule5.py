@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
-import mujoco
 import numpy as np
 import pytest
 
@@ -32,13 +31,11 @@ def runs():
     gain = params.rules.gain.at[2, 4].set(0.0)  # run 2: rule 5 off
     params = params.replace(rules=params.rules.replace(gain=gain))
     forces = jnp.array([0.0, FORCE, FORCE])
-    coxa = mujoco.mj_name2id(mjx_body.model_info(cfg).mj_model, mujoco.mjtObj.mjOBJ_BODY, "L2_coxa")
 
     def one(p, force):
         key = jax.random.key(0)
         ctrl, body = rollout.initial_state(p, cfg, key)
-        xfrc = body.data.xfrc_applied.at[coxa, 2].set(-force)
-        body = body.replace(data=body.data.replace(xfrc_applied=xfrc))
+        body = mjx_body.press_down(cfg, body, "L2_coxa", force)
         return rollout.simulate(p, cfg, key, carry=(ctrl, body))[1]
 
     rec = jax.tree_util.tree_map(np.asarray, jax.jit(jax.vmap(one))(params, forces))

@@ -223,6 +223,25 @@ def init(params: Params, cfg: Config, key: Array | None = None) -> MjxBodyState:
     )
 
 
+def press_down(cfg: Config, state: MjxBodyState, body: str, force) -> MjxBodyState:
+    """The body state with a constant extra downward force on one model body (e.g. ``"L2_coxa"``).
+
+    The force stays in ``data.xfrc_applied`` for the rest of the rollout (every physics step
+    applies it): the "load one leg" experiment of rule 5 (seed Sect. 3.1–3.2).
+
+    Args:
+        cfg: configuration (selects the model).
+        state: body state of one hexapod.
+        body: MJCF body name.
+        force: () downward force, N (≥ 0 presses down).
+    """
+    body_id = mujoco.mj_name2id(model_info(cfg).mj_model, mujoco.mjtObj.mjOBJ_BODY, body)
+    if body_id < 0:
+        raise ValueError(f"no body {body!r} in the MJX model")
+    xfrc = state.data.xfrc_applied.at[body_id, 2].set(-force)
+    return state.replace(data=state.data.replace(xfrc_applied=xfrc))
+
+
 def _rotation(qpos: Array) -> Array:
     """(3, 3) body-to-world rotation from the freejoint quaternion (w, x, y, z)."""
     w, x, y, z = qpos[3], qpos[4], qpos[5], qpos[6]
