@@ -24,13 +24,14 @@
 # | rule | sender → receiver | what it does | why |
 # |---|---|---|---|
 # | **1** | ipsilateral, back → front (L2→L1, L3→L2, …) | while the sender swings, and for a short velocity-dependent delay after it touched down, the receiver's PEP moves back (−0.20 m, then −0.05 m) | a leg does not lift while the leg behind it is in the air: neighbours never swing together, the body stays supported |
-# | **2** | ipsilateral back → front, and contralateral | 0.27–0.32 s after the sender's touchdown the receiver's PEP moves forward (+0.08 m ipsi, +0.02 m contra) | invites the receiver to swing soon after the sender landed: the back-to-front *metachronal wave* |
+# | **2** | ipsilateral back → front, and contralateral | 0.27–0.32 s after the sender's touchdown the receiver's PEP moves forward (+0.08 m ipsi, +0.02 m contra; `tuned`: +0.14 m ipsi at 0.25–0.30 s) | invites the receiver to swing soon after the sender landed: the back-to-front *metachronal wave* |
 # | **3** | ipsilateral front → back, and contralateral | while the sender in stance passes a position (measured from its own PEP, further ahead at higher speed) the receiver's PEP moves forward (+0.125 m ipsi) | the receiver lifts off once the sender has walked far enough; the velocity dependence of the threshold produces the gait continuum (notebook 01) |
 # | **4** | ipsilateral front → back (Target-net) | the swing of a middle or hind leg aims at the current foot position of the leg in front of it | the posterior foot lands next to the anterior one, as stick insects place their feet (Dean 1990) |
 # | **5** | own leg, and neighbours | more load on a leg moves its own PEP back (longer stance); a neighbour's supra-threshold load adds to the local load signal | a leg carrying weight does not lift; load is shared (Schilling et al. 2007) |
-# | **middle-leg influence** | ipsilateral hind → front | active only when the middle leg carries no load (it is missing): like rule 1 it moves the front leg's PEP back while the hind leg swings | after a middle-leg amputation hind and front legs need a direct link (seed Sect. 4.2) |
+# | **middle-leg influence** | ipsilateral hind → front | active only when the middle leg is missing: the front leg's PEP moves back while the hind leg swings or is early in its stance (as rule 1), and forward once the hind leg has passed a speed-dependent position (as rule 3) | after a middle-leg amputation hind and front legs need a direct link; with it they alternate (seed Sect. 4.2; `walknet scenario amputation`) |
 #
-# Rule 6 (treading-on-tarsus, Graham 1979) has never been part of Walknet and is not here.
+# Rule 6 (treading-on-tarsus, Graham 1979) had never been part of a Walknet; here it is `rule6.py`,
+# off in every preset (`walknet scenario rule6`), and not part of the gain vector below.
 #
 # Every rule's strength is one entry of `Params.rules.gain` (6 multipliers, in the order above),
 # and amputation is the presence mask `Params.leg_mask` — both plain arrays, so switching a rule
@@ -136,9 +137,10 @@ for tag, v in (("slow", SLOW), ("fast", FAST)):
 #
 # Walknet copes with the loss of up to two legs (Kindermann 2002; seed Sect. 4.2) — except that
 # after losing a **middle leg** its hind and front neighbours lose their link (rules 1–3 only
-# connect *adjacent* legs). The middle-leg influence restores it. Here L2 is removed at
-# 0.5 m/s, with and without that influence (full-size run: with it a tripod-like gait, without
-# it an irregular one that is statically unstable twice as often).
+# connect *adjacent* legs). The middle-leg influence restores it: with it the front and hind legs
+# of that side alternate (phase 0.47–0.56 in the `amputation` scenario), without it the front leg
+# follows its contralateral partner. Here L2 is removed at 0.5 m/s, with and without that
+# influence.
 
 # %%
 MEDIUM = 0.5  # m/s
