@@ -234,3 +234,26 @@ def test_cli_bench_prints_one_json_object(capsys, tmp_path):
     result = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert result["batch"] == 8 and result["device"] and result["env_steps_per_s"] > 0
     assert (tmp_path / "bench.png").exists()
+
+
+def test_cli_scenario_list_names_every_behaviour_of_issue_8(capsys):
+    from walknet_jax import scenarios
+
+    assert cli.main(["scenario", "--list"]) == 0
+    listed = [line.split()[0] for line in capsys.readouterr().out.strip().splitlines()]
+    expected = [
+        "backward",
+        "standing",
+        "curve",
+        "disturbance",
+        "random-start",
+        "amputation",
+        "rule6",
+        "searching",
+        "levator-reflex",
+        "obstacle",
+    ]
+    assert listed == expected
+    assert [sc.name for sc in scenarios.all_scenarios()] == expected
+    with pytest.raises(SystemExit, match="unknown scenario 'nope'.*backward"):
+        cli.main(["scenario", "nope"])
