@@ -96,16 +96,25 @@ def _load_all() -> None:
 
 
 def all_scenarios() -> list[Scenario]:
-    """Every registered scenario, in the order of ``SCENARIO_MODULES``."""
+    """Every registered scenario, in the order of ``SCENARIO_MODULES`` (then of registration).
+
+    The registry fills in import order, which depends on who imported a module first (a test
+    collection imports them in file order), hence the explicit sort.
+    """
     _load_all()
-    return list(_REGISTRY.values())
+    order = {f"{__name__}.{m}": i for i, m in enumerate(SCENARIO_MODULES)}
+    registered = list(_REGISTRY.values())
+    return sorted(
+        registered,
+        key=lambda sc: (order.get(sc.run.__module__, len(order)), registered.index(sc)),
+    )
 
 
 def get(name: str) -> Scenario:
     """The scenario called ``name``; a ``KeyError`` lists the known names."""
     _load_all()
     if name not in _REGISTRY:
-        known = ", ".join(_REGISTRY) or "(none)"
+        known = ", ".join(sc.name for sc in all_scenarios()) or "(none)"
         raise KeyError(f"unknown scenario {name!r}; known: {known}")
     return _REGISTRY[name]
 
