@@ -222,8 +222,9 @@ def tuned(velocity: float = 0.3) -> T.Params:
       range (0.08 m of a 0.30–0.34 m stance) the slow wave settles, from most start postures, into
       a crossed wave (R3→L2→L1, L3→R2→R1) whose delay 3-1 grows with the period (≈ 0.6 T); with
       0.14 m rule 2 captures the anterior leg after each posterior touchdown and the ipsilateral
-      metachronal wave emerges from every start posture tried (12): delay 3-1 stays at 1.0 s from
-      periods of 7.3 s down to 1.7 s (seed Fig. 6);
+      metachronal wave emerges from nearly every start posture tried (one of 4 at 0.05 m/s keeps
+      a 2 s delay): the median delay 3-1 stays at 1.0 s from periods of 7.3 s down to 1.7 s
+      (seed Fig. 6);
     * everything of ``_tuned_2013``: Swing-net 1 gains 12 → 18 /s and 6.25 rad/s velocity limit
       (swing ≈ 0.22 s); middle stance 0.34 m; front stance centred 0.065 m ahead of the coxa; the
       kinematic body model moves faster with fewer legs on the ground (``leg_speed_coupling``
