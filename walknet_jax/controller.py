@@ -211,17 +211,9 @@ def walknet_step(
     # 6. Swing-net and Stance-net, gated by their motivation units and summed.
     lift_state = swing_net.lift_filters(state.lift_state, o_swing, params.swing, dt)
     lift_state = rule6.fresh_lift(lift_state, r6_trigger, params.rule6)  # TOT step lifts
-    qdot_swing = swing_net.swing_velocities(
-        sensors.joint_angles,
-        rule6.swing_target(r6_state, aep_target),
-        o_swing,
-        lift_state,
-        rule6.swing_direction(r6_state, direction),
-        params.swing,
-        params.stance.body_height,
-        cfg,
-    )
-    # Searching and the levator reflex move the swing target (seed Sect. 3.1, 4.2).
+    # Searching and the levator reflex move the swing target (seed Sect. 3.1, 4.2); when they
+    # are on they replace the rule-6 target and direction. One Swing-net call on the selected
+    # inputs (the same as selecting between two calls, at half the cost).
     reflex, reflex_x, reflex_depth = reflexes.swing_target(
         params.swing_reflex,
         reflex,
@@ -233,20 +225,16 @@ def walknet_step(
         -(params.stance.body_height + params.swing.target_depth),
     )
     reflexing = (params.swing_reflex.search_gain + params.swing_reflex.levator_gain) > 0
-    qdot_swing = jnp.where(
-        reflexing,
-        swing_net.swing_velocities(
-            sensors.joint_angles,
-            reflex_x,
-            o_swing,
-            lift_state,
-            direction,
-            params.swing,
-            params.stance.body_height,
-            cfg,
-            extra_depth=reflex_depth,
-        ),
-        qdot_swing,
+    qdot_swing = swing_net.swing_velocities(
+        sensors.joint_angles,
+        jnp.where(reflexing, reflex_x, rule6.swing_target(r6_state, aep_target)),
+        o_swing,
+        lift_state,
+        jnp.where(reflexing, direction, rule6.swing_direction(r6_state, direction)),
+        params.swing,
+        params.stance.body_height,
+        cfg,
+        extra_depth=jnp.where(reflexing, reflex_depth, 0.0),
     )
     n_stance = jnp.sum((1.0 - swinging) * params.leg_mask)
     body_velocity = stance_net.body_velocity_command(params, o_walk, n_stance)
