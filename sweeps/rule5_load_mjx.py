@@ -57,9 +57,9 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    gains = [float(g) for g in args.gains.split(",")]
-    forces = [float(f) for f in args.forces.split(",")]
-    velocities = [float(v) for v in args.velocities.split(",")]
+    gains, forces, velocities = (
+        sweep.parse_values(a).tolist() for a in (args.gains, args.forces, args.velocities)
+    )
     cfg = Config(body="mjx", duration=args.duration)
     base = presets.get_preset(args.preset)
     batched, table = sweep.grid(base, velocities, args.postures, seed=0)

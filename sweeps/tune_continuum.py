@@ -30,7 +30,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from walknet_jax import controller, gait, legs, presets, sweep
+from walknet_jax import gait, legs, presets, rollout, sweep
 from walknet_jax.bodies import get_body
 from walknet_jax.struct import get_path, set_path
 from walknet_jax.types import Config
@@ -122,14 +122,11 @@ def swing_records(params, cfg: Config, keys):
     body = get_body(cfg.body)
 
     def one(p, key):
-        carry = (controller.init_controller(p, cfg), body.init(p, cfg, key))
+        carry = rollout.initial_state(p, cfg, key)
 
         def step(c, _):
-            ctrl, bs = c
-            sensors = body.sense(p, cfg, bs)
-            ctrl, commands = controller.walknet_step(p, cfg, ctrl, sensors)
-            bs = body.advance(p, cfg, bs, commands)
-            return (ctrl, bs), (ctrl.swinging > 0.5).astype(jnp.uint8)
+            c = rollout.closed_loop_step(p, cfg, body, c)
+            return c, (c[0].swinging > 0.5).astype(jnp.uint8)
 
         (_, bs), sw = jax.lax.scan(step, carry, None, length=cfg.n_steps)
         return sw, body.diagnostics(p, cfg, bs)["fell"]

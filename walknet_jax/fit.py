@@ -272,6 +272,21 @@ def fit(
                 )
                 step0 = int(old["step"])
     step_fn = _make_step(loss_fn, specs, cfg, opt)
+
+    def checkpoint(steps_done: int) -> None:  # the loop's current state, after steps_done steps
+        _save(
+            path,
+            u,
+            state,
+            best_u,
+            best_loss,
+            since,
+            np.asarray(history),
+            np.asarray(walls),
+            steps_done,
+            meta,
+        )
+
     key = jax.random.key(cfg.seed)
     start = time.perf_counter()
     offset = walls[-1] if walls else 0.0
@@ -295,34 +310,12 @@ def fit(
         if progress is not None:
             progress(step, vals)
         if path is not None and (step + 1) % cfg.checkpoint_every == 0:
-            _save(
-                path,
-                u,
-                state,
-                best_u,
-                best_loss,
-                since,
-                np.asarray(history),
-                np.asarray(walls),
-                step + 1,
-                meta,
-            )
+            checkpoint(step + 1)
     else:
         step = cfg.steps
     steps_run = min(cfg.steps, step)
     if path is not None:
-        _save(
-            path,
-            u,
-            state,
-            best_u,
-            best_loss,
-            since,
-            np.asarray(history),
-            np.asarray(walls),
-            steps_run,
-            meta,
-        )
+        checkpoint(steps_run)
     best_theta = np.asarray(to_physical(specs, jnp.asarray(best_u)))
     return FitResult(
         best_theta=best_theta,

@@ -58,7 +58,8 @@ class Record(PyTreeNode):
 Perturbation = Callable[..., tuple]
 
 
-def _closed_loop_step(params: Params, cfg: Config, body, carry, perturb=None):
+def closed_loop_step(params: Params, cfg: Config, body, carry, perturb=None):
+    """One control step of controller + body: ``carry = (controller state, body state)``."""
     ctrl_state, body_state = carry
     sensors = body.sense(params, cfg, body_state)
     ctrl_state, commands = controller.walknet_step(params, cfg, ctrl_state, sensors)
@@ -68,7 +69,8 @@ def _closed_loop_step(params: Params, cfg: Config, body, carry, perturb=None):
     return ctrl_state, body_state
 
 
-def _sample(params: Params, cfg: Config, body, carry) -> Record:
+def sample(params: Params, cfg: Config, body, carry) -> Record:
+    """The ``Record`` sample of one control step's ``carry``."""
     ctrl_state, body_state = carry
     sensors = body.sense(params, cfg, body_state)
     diag = body.diagnostics(params, cfg, body_state)
@@ -120,11 +122,11 @@ def simulate(
     n_records = cfg.n_steps // cfg.record_stride
 
     def inner(c, _):
-        return _closed_loop_step(params, cfg, body, c, perturb), None
+        return closed_loop_step(params, cfg, body, c, perturb), None
 
     def outer(c, _):
         c, _ = jax.lax.scan(inner, c, None, length=cfg.record_stride)
-        return c, _sample(params, cfg, body, c)
+        return c, sample(params, cfg, body, c)
 
     return jax.lax.scan(outer, carry, None, length=n_records)
 

@@ -72,9 +72,9 @@ def _rollout_feet(params, cfg: Config):
     carry = rollout.initial_state(params, cfg, jax.random.PRNGKey(0))
 
     def step(c, _):
-        c = rollout._closed_loop_step(params, cfg, body, c)
+        c = rollout.closed_loop_step(params, cfg, body, c)
         centres = c[1].data.geom_xpos[feet]
-        return c, (rollout._sample(params, cfg, body, c), centres, c[0].swing_reflex.active)
+        return c, (rollout.sample(params, cfg, body, c), centres, c[0].swing_reflex.active)
 
     return jax.lax.scan(step, carry, None, length=cfg.n_steps)[1]
 
