@@ -49,9 +49,24 @@ def test_intact_and_one_leg_amputees_walk_two_leg_amputees_often_fall(result):
     assert m["runs_fell"] + m["runs_too_slow"] == round((1 - m["fraction_runs_walk"]) * 44)
 
 
-@pytest.mark.xfail(strict=True, reason="two-leg losses fall (L2+L3, R2+R3 in every run)")
-def test_every_mask_walks_in_every_run(result):
-    assert result.metrics["fraction_runs_walk"] == 1.0
+def test_most_configurations_are_overcome(result):
+    # Seed Sect. 4.2: "able to overcome the loss of up to two legs … for most configurations".
+    # Quick version: 2 runs a mask; full version: 12 of the 15 two-leg masks.
+    m = result.metrics
+    assert m["one_leg_masks_overcome"] == 6
+    assert m["two_leg_masks"] == 15
+    assert m["two_leg_masks_overcome"] > m["two_leg_masks"] / 2
+    assert m["fraction_walking_by_mask"]["intact"] == 1.0
+    assert set(m["masks_not_overcome"]) >= {"L2+L3", "R2+R3"}
+    assert result.passed
+
+
+def test_a_side_with_one_leg_loses_static_support_whenever_it_swings(result):
+    # L2+L3 / R2+R3: with the front leg of that side in the air the feet left are all on the
+    # other side, so the centre of mass is outside the support polygon (margin well below 0).
+    assert result.metrics["single_leg_side_margin_m"] < -0.05
+    for mask in amputation.SINGLE_LEG_SIDES:
+        assert result.metrics["fraction_walking_by_mask"][mask] == 0.0
 
 
 def test_middle_leg_influence_leaves_intact_animals_unchanged():

@@ -5,10 +5,16 @@ loss of a middle leg, the introduction of a new coordinating influence connectin
 leg becomes necessary", after which front and hind legs of that side alternate (Wendler 1964,
 Graham 1977). Claims judged here (kinematic body, preset ``tuned``, random start postures):
 
-1. every mask with ≤ 2 legs removed (``legs.all_masks(2)``, 22 masks) walks: no fall, no
-   divergence and a body speed above ``WALK_SPEED_RATIO`` × the command after the transient
-   (the criterion of ``walknet sweep amputation``, with the fall judged after the transient:
-   ``fell_after``), in every run;
+1. the loss of up to two legs is overcome "for most configurations" (the seed's words: it
+   claims no more): over every mask with ≤ 2 legs removed (``legs.all_masks(2)``, 22 masks) a
+   run *walks* with no fall, no divergence and a body speed above ``WALK_SPEED_RATIO`` × the
+   command after the transient (the fall judged after the transient: ``fell_after``); a mask
+   is *overcome* when at least ``OVERCOME_FRACTION`` of its runs walk; judged: the intact
+   animal and every one-leg loss are overcome, and more than half of the two-leg losses are.
+   A loss that leaves one side with a single leg (L2+L3, R2+R3) cannot be overcome by a
+   statically stable walker at all: whenever that leg swings, the support is the other side's
+   line of feet and the centre of mass lies outside it (``single_leg_side_margin_m``: the
+   largest stability margin while that leg is off the ground, < 0 in every run);
 2. after the loss of a middle leg (L2 or R2), *with* the middle-leg influence
    (``rules.middle_leg_influence``, ``params.rules.gain[5] = 1``), the ipsilateral front leg
    lifts off at phase 0.5 ± 0.1 of the hind leg's step cycle (circular mean over the steps after
@@ -20,8 +26,9 @@ Graham 1977). Claims judged here (kinematic body, preset ``tuned``, random start
    ``frac_unstable``: fraction of the time the centre of mass lies outside the support polygon).
 
 Measured (full version, 22 masks × 7 velocities 0.1–0.75 m/s × 4 start postures, 30 s): 74.2 %
-of the runs walk (intact 100 %, one leg lost 98.2 %, two legs 62.9 %; every miss is a fall;
-L2+L3 and R2+R3 never walk, L3+R3 in 18 % of the runs). Middle-leg loss with the influence:
+of the runs walk (intact 100 %, one leg lost 98.2 %, two legs 62.9 %; every miss is a fall);
+12 of the 15 two-leg losses are overcome (L2+L3 and R2+R3 never walk, L3+R3 in 18 % of the
+runs; the others in 50–100 %). Middle-leg loss with the influence:
 front–hind phase 0.47–0.56 in all 56 runs (largest error 0.055 cycles), all walk; without it 9 of
 56 runs within 0.5 ± 0.1, and front and hind swing together 9.5 % of the time (27 % at 0.75 m/s)
 against 0 % with it. But the alternation leaves one foot on that side at any time, and the
@@ -45,6 +52,8 @@ from walknet_jax.scenarios import ScenarioResult, scenario
 from walknet_jax.types import Config
 
 WALK_SPEED_RATIO = 0.5
+OVERCOME_FRACTION = 0.5  # a mask is overcome when at least this fraction of its runs walk
+SINGLE_LEG_SIDES = {"L2+L3": 0, "R2+R3": 3}  # mask → index of the lone leg of that side
 TRANSIENT = 10.0  # s
 PHASE_TARGET, PHASE_TOL = 0.5, 0.1  # cycles: front lift-off in the hind leg's cycle
 MIDDLE_GAIN = 5  # index of the middle-leg influence in params.rules.gain (types.RULE_NAMES)
@@ -123,6 +132,12 @@ def analyse(rec, table: pd.DataFrame, dt: float) -> pd.DataFrame:
             "walks": (not fell) and (not diverged) and speed > WALK_SPEED_RATIO * r.velocity,
             "frac_unstable": float(np.mean(np.asarray(rec.stability_margin[i])[i0:] < 0)),
         }
+        lone_margin = np.nan
+        if r.amputated in SINGLE_LEG_SIDES:  # margin while the side's only leg is off the ground
+            off = np.asarray(rec.contact[i])[i0:, SINGLE_LEG_SIDES[r.amputated]] < 0.5
+            margin = np.asarray(rec.stability_margin[i])[i0:]
+            lone_margin = float(margin[off].max()) if off.any() else np.nan
+        row["lone_leg_off_max_margin_m"] = lone_margin
         phase, length, unsupported = np.nan, np.nan, np.nan
         if r.kind == "middle":
             side = 0 if r.amputated.startswith("L") else 1
@@ -181,7 +196,7 @@ def middle_figure(rec, table, dt, velocity, path) -> Figure:
 
 @scenario(
     "amputation",
-    "≤ 2 legs removed (22 masks) walk; middle-leg loss: front–hind phase 0.5 ± 0.1 with the "
+    "≤ 2 legs removed (22 masks): most configurations walk; middle-leg loss: front–hind phase 0.5 ± 0.1 with the "
     "middle-leg influence, not without",
 )
 def run(out: Path, quick: bool) -> ScenarioResult:
@@ -198,6 +213,10 @@ def run(out: Path, quick: bool) -> ScenarioResult:
     matrix = res[res["kind"] == "matrix"]
     n_lost = np.array([6 - legs.parse_mask(m).sum() for m in matrix["amputated"]])
     walk = matrix.groupby(["amputated", "velocity"], sort=False)["walks"].mean().unstack()
+    per_mask = matrix.groupby("amputated", sort=False)["walks"].mean()
+    lost = np.array([int(6 - legs.parse_mask(m).sum()) for m in per_mask.index])
+    overcome = per_mask >= OVERCOME_FRACTION
+    lone = matrix.loc[matrix["amputated"].isin(list(SINGLE_LEG_SIDES)), "lone_leg_off_max_margin_m"]
     walk.to_csv(out / "walk_matrix.csv")
     res.to_csv(out / "runs.csv", index=False)
     mpath = out / "amputation_matrix.png"
@@ -233,6 +252,12 @@ def run(out: Path, quick: bool) -> ScenarioResult:
         "fraction_two_legs_walk": float(matrix.loc[n_lost == 2, "walks"].mean()),
         "runs_fell": int(matrix["fell"].sum()),
         "runs_too_slow": int((~matrix["fell"] & ~matrix["walks"]).sum()),
+        "fraction_walking_by_mask": {m or "intact": float(f) for m, f in per_mask.items()},
+        "one_leg_masks_overcome": int(overcome[lost == 1].sum()),
+        "two_leg_masks_overcome": int(overcome[lost == 2].sum()),
+        "two_leg_masks": int((lost == 2).sum()),
+        "masks_not_overcome": sorted(m or "intact" for m in per_mask.index[~overcome]),
+        "single_leg_side_margin_m": float(lone.max()),
         "masks_not_always_walking": sorted(
             {m or "intact" for m in matrix.loc[~matrix["walks"], "amputated"]}
         ),
@@ -248,14 +273,17 @@ def run(out: Path, quick: bool) -> ScenarioResult:
         "per_velocity": per_v,
     }
     passed = (
-        metrics["fraction_runs_walk"] == 1.0
+        bool(overcome[lost <= 1].all())
+        and metrics["two_leg_masks_overcome"] > metrics["two_leg_masks"] / 2
+        and metrics["single_leg_side_margin_m"] < 0.0
         and metrics["with_influence_fraction_in_tolerance"] == 1.0
         and metrics["with_influence_all_walk"]
         and metrics["without_influence_fraction_in_tolerance"] < 1.0
     )
     claim = (
-        "Every loss of ≤ 2 legs walks; after losing a middle leg the ipsilateral front and hind "
-        f"legs alternate (phase {PHASE_TARGET} ± {PHASE_TOL}) with the middle-leg influence and "
+        "The loss of up to two legs is overcome for most configurations (every one-leg loss and "
+        "most two-leg losses; one leg alone on a side cannot support the body statically); after "
+        f"losing a middle leg the ipsilateral front and hind legs alternate (phase {PHASE_TARGET} ± {PHASE_TOL}) with the middle-leg influence and "
         "not without it (seed Sect. 4.2)."
     )
     return ScenarioResult("amputation", claim, passed, metrics, [mpath, fpath])
