@@ -19,7 +19,7 @@ import tempfile
 import jax
 import jax.numpy as jnp
 
-from walknet_jax import presets, rollout
+from walknet_jax import presets, rollout, specialize
 from walknet_jax.types import Config
 
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -32,6 +32,7 @@ cfg = Config(duration=args.steps * 0.01, record_stride=10)
 params = rollout.batch_params(presets.get_preset(presets.DEFAULT_PRESET), args.batch)
 params = params.replace(velocity=jnp.linspace(0.05, 0.6, args.batch, dtype=jnp.float32))
 keys = jax.random.split(jax.random.key(0), args.batch)
+cfg = specialize.specialize(params, cfg)  # what rollout.rollout_batch runs for these Params
 compiled = jax.jit(lambda p, k: rollout.rollout_batch(p, cfg, k)).lower(params, keys).compile()
 hlo = compiled.as_text()
 jax.block_until_ready(compiled(params, keys))

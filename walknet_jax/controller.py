@@ -20,7 +20,17 @@ from __future__ import annotations
 import jax.numpy as jnp
 import numpy as np
 
-from walknet_jax import gates, motivation, pep, rule6, rules, stance_net, swing_net, target_net
+from walknet_jax import (
+    channels,
+    gates,
+    motivation,
+    pep,
+    rule6,
+    rules,
+    stance_net,
+    swing_net,
+    target_net,
+)
 from walknet_jax import swing_reflexes as reflexes
 from walknet_jax import types as T
 from walknet_jax.types import Commands, Config, ControllerState, Params, Sensors
@@ -36,7 +46,6 @@ def init_controller(params: Params, cfg: Config) -> ControllerState:
     A negative velocity command starts it walking backward: backward and target_bw units on,
     the backward rules' channels open and the swing targets at the bw AEPs.
     """
-    del cfg
     activation = jnp.asarray(motivation.initial_activation(), dtype=jnp.float32)
     present = params.leg_mask
     leg_idx = T.N_GLOBAL_UNITS + T.LEG * 6 + jnp.arange(6)
@@ -45,8 +54,11 @@ def init_controller(params: Params, cfg: Config) -> ControllerState:
     swapped = jnp.asarray(motivation.initial_activation(backward=True), dtype=jnp.float32)
     activation = jnp.where(backward, swapped.at[leg_idx].set(present), activation)
     direction = jnp.where(backward, -1.0, 1.0)
-    masks = rules.edge_masks(rules.rules_for_direction(params.rules, direction))
-    channel = masks * (1.0 - params.rules.channel_inhibition[:, None, None])
+    if cfg is not None and cfg.rule_edges:  # sparse channels (channels.py)
+        channel = channels.init_channels(params.rules, direction, cfg.rule_edges)
+    else:
+        masks = rules.edge_masks(rules.rules_for_direction(params.rules, direction))
+        channel = masks * (1.0 - params.rules.channel_inhibition[:, None, None])
     return ControllerState(
         activation=activation,
         channel=channel.astype(jnp.float32),
@@ -126,19 +138,18 @@ def walknet_step(
     touchdown = sensors.contact * (1.0 - starter)
     # Levator reflex (seed Sect. 4.2): a contact at the front of a swinging leg is an obstacle,
     # not ground, and does not end the swing (swing_reflexes.py; off in the presets).
-    reflex, obstacle = reflexes.levator_sense(
-        params.swing_reflex,
-        state.swing_reflex,
-        state.swinging,
-        sensors,
-        state.aep_target,
-        direction,
-        dt,
-    )
-    touchdown = touchdown * (1.0 - obstacle)
+    # Config.swing_reflexes / Config.rule6 = False compile them out (specialize.py: only where
+    # their gains are 0, which switches them off exactly).
+    reflex = state.swing_reflex
+    if cfg.swing_reflexes is not False:
+        reflex, obstacle = reflexes.levator_sense(
+            params.swing_reflex, reflex, state.swinging, sensors, state.aep_target, direction, dt
+        )
+        touchdown = touchdown * (1.0 - obstacle)
     inputs = motivation.command_inputs(params.velocity, params.leg_mask)
     inputs = inputs + motivation.sensor_inputs(beyond_pep, touchdown, mp.sensor_gain)
-    inputs = inputs + rule6.motivation_inputs(state.rule6, params.rule6)  # TOT pulse (rule 6)
+    if cfg.rule6 is not False:
+        inputs = inputs + rule6.motivation_inputs(state.rule6, params.rule6)  # TOT pulse
 
     # 4. Low-pass update of the whole network; swing state = swing output > stance output.
     activation = motivation.update(state.activation, mp.weights, mp.bias, mp.tau, inputs, dt)
@@ -151,91 +162,78 @@ def walknet_step(
     changed = jnp.abs(swinging - state.swinging) > 0.5
     time_in_state = jnp.where(changed, 0.0, state.time_in_state + dt)
 
-    # 5. Coordination channels (seed Sect. 3.3) and rules (Sect. 3.2).
+    # 5. Coordination channels (seed Sect. 3.3) and rules (Sect. 3.2): dense (N_RULES, 6, 6),
+    #    or only the edges of Config.rule_edges (channels.py; same shifts, fewer units).
     channel_rate = jnp.minimum(dt / mp.channel_tau, 1.0)
     new_o = motivation.outputs(activation)
-    drive = channel_inputs(
-        new_o[T.FORWARD],
-        new_o[T.BACKWARD],
-        o_leg,
-        new_leg_o[T.TARGET_FW],
-        new_leg_o[T.TARGET_BW],
-        params,
-    )
-    channel = state.channel + channel_rate * (drive - state.channel)
-    gated = motivation.outputs(channel) * params.rules.gain[:, None, None]
-    # Backward walking: the rules with front↔hind mirrored edges (rules.backward_rules).
-    rule_params = rules.rules_for_direction(params.rules, direction)
+    o_fw, o_bw = new_o[T.FORWARD], new_o[T.BACKWARD]
+    o_tfw, o_tbw = new_leg_o[T.TARGET_FW], new_leg_o[T.TARGET_BW]
     rel_load = pep.relative_load(sensors.load, params.leg_mask)
-    load_signal = pep.load_signal(rel_load, rule_params)
-    shifts = rules.all_shifts(
-        swinging,
-        time_in_state,
-        foot_x,
-        pep_x,
-        aep_x,
-        direction,
-        params.velocity,
-        load_signal,
-        rule_params,
-        cfg,
-    )
-    pep_shift = jnp.sum(shifts * gated, axis=(0, 1))
+    if cfg.rule_edges:
+        edges = cfg.rule_edges
+        drive = channels.channel_inputs(o_fw, o_bw, o_leg, o_tfw, o_tbw, params, edges)
+        channel = state.channel + channel_rate * (drive - state.channel)
+        gated = motivation.outputs(channel) * params.rules.gain[channels.topology(edges).rule]
+        coact = channels.coactivation(params.rules, direction)
+        load_signal = pep.load_signal(rel_load, params.rules.replace(r5_coactivation=coact))
+        activity = rules.activities(
+            swinging, time_in_state, foot_x, pep_x, aep_x, direction, params.velocity,
+            load_signal, params.rules, cfg,
+        )  # fmt: skip
+        edge_shifts = channels.shifts(activity, params.rules, direction, edges)
+        pep_shift = channels.pep_shift(edge_shifts, gated, edges)
+        new_target = channels.rule4_target(
+            foot_x, aep_x, pep_x, gated, params.rules, direction, edges
+        )
+    else:
+        drive = channel_inputs(o_fw, o_bw, o_leg, o_tfw, o_tbw, params)
+        channel = state.channel + channel_rate * (drive - state.channel)
+        gated = motivation.outputs(channel) * params.rules.gain[:, None, None]
+        # Backward walking: the rules with front↔hind mirrored edges (rules.backward_rules).
+        rule_params = rules.rules_for_direction(params.rules, direction)
+        load_signal = pep.load_signal(rel_load, rule_params)
+        shifts = rules.all_shifts(
+            swinging, time_in_state, foot_x, pep_x, aep_x, direction, params.velocity,
+            load_signal, rule_params, cfg,
+        )  # fmt: skip
+        pep_shift = jnp.sum(shifts * gated, axis=(0, 1))
+        new_target = target_net.rule4_target(foot_x, aep_x, pep_x, gated[3], rule_params)
     # Rule 4: the swing target is set while the leg is in stance and kept during its swing.
-    new_target = target_net.rule4_target(foot_x, aep_x, pep_x, gated[3], rule_params)
     aep_target = jnp.where(swinging > 0.5, state.aep_target, new_target)
-    # Rule 6 (treading-on-tarsus, seed Sect. 4.2): at the end of a swing on the anterior
-    # neighbour's tarsus, a short step opposite to the walking direction (rule6.py).
-    r6_state, r6_trigger = rule6.update(
-        state.rule6,
-        params.rule6,
-        state.swinging,
-        swinging,
-        rule6.tarsus_stimulus(
-            sensors.foot_positions, sensors.contact, sensors.time, params.rule6, cfg
-        ),
-        rule6.channel_inputs(
-            motivation.outputs(activation)[T.FORWARD],
-            motivation.outputs(activation)[T.BACKWARD],
-            o_leg,
-            params.rule6,
-        ),
-        mp.channel_tau,
-        foot_x,
-        sensors.body_velocity[0],
-        new_leg_o[T.TARGET_FW],
-        new_leg_o[T.TARGET_BW],
-        cfg,
-    )
-
     # 6. Swing-net and Stance-net, gated by their motivation units and summed.
     lift_state = swing_net.lift_filters(state.lift_state, o_swing, params.swing, dt)
-    lift_state = rule6.fresh_lift(lift_state, r6_trigger, params.rule6)  # TOT step lifts
-    # Searching and the levator reflex move the swing target (seed Sect. 3.1, 4.2); when they
-    # are on they replace the rule-6 target and direction. One Swing-net call on the selected
-    # inputs (the same as selecting between two calls, at half the cost).
-    reflex, reflex_x, reflex_depth = reflexes.swing_target(
-        params.swing_reflex,
-        reflex,
-        swinging,
-        time_in_state,
-        foot_x,
-        aep_target,
-        direction,
-        -(params.stance.body_height + params.swing.target_depth),
-    )
-    reflexing = (params.swing_reflex.search_gain + params.swing_reflex.levator_gain) > 0
+    swing_x, swing_direction, extra_depth = aep_target, direction, 0.0
+    r6_state = state.rule6
+    if cfg.rule6 is not False:
+        # Rule 6 (treading-on-tarsus, seed Sect. 4.2): at the end of a swing on the anterior
+        # neighbour's tarsus, a short step opposite to the walking direction (rule6.py).
+        stimulus = rule6.tarsus_stimulus(
+            sensors.foot_positions, sensors.contact, sensors.time, params.rule6, cfg
+        )
+        r6_in = rule6.channel_inputs(o_fw, o_bw, o_leg, params.rule6)
+        r6_state, r6_trigger = rule6.update(
+            state.rule6, params.rule6, state.swinging, swinging, stimulus, r6_in,
+            mp.channel_tau, foot_x, sensors.body_velocity[0], o_tfw, o_tbw, cfg,
+        )  # fmt: skip
+        lift_state = rule6.fresh_lift(lift_state, r6_trigger, params.rule6)  # TOT step lifts
+        swing_x = rule6.swing_target(r6_state, aep_target)
+        swing_direction = rule6.swing_direction(r6_state, direction)
+    if cfg.swing_reflexes is not False:
+        # Searching and the levator reflex move the swing target (seed Sect. 3.1, 4.2); when
+        # on they replace the rule-6 target and direction. One Swing-net call on the selected
+        # inputs (the same as selecting between two calls, at half the cost).
+        reflex, reflex_x, reflex_depth = reflexes.swing_target(
+            params.swing_reflex, reflex, swinging, time_in_state, foot_x, aep_target,
+            direction, -(params.stance.body_height + params.swing.target_depth),
+        )  # fmt: skip
+        reflexing = (params.swing_reflex.search_gain + params.swing_reflex.levator_gain) > 0
+        swing_x = jnp.where(reflexing, reflex_x, swing_x)
+        swing_direction = jnp.where(reflexing, direction, swing_direction)
+        extra_depth = jnp.where(reflexing, reflex_depth, 0.0)
     qdot_swing = swing_net.swing_velocities(
-        sensors.joint_angles,
-        jnp.where(reflexing, reflex_x, rule6.swing_target(r6_state, aep_target)),
-        o_swing,
-        lift_state,
-        jnp.where(reflexing, direction, rule6.swing_direction(r6_state, direction)),
-        params.swing,
-        params.stance.body_height,
-        cfg,
-        extra_depth=jnp.where(reflexing, reflex_depth, 0.0),
-    )
+        sensors.joint_angles, swing_x, o_swing, lift_state, swing_direction, params.swing,
+        params.stance.body_height, cfg, extra_depth=extra_depth,
+    )  # fmt: skip
     n_stance = jnp.sum((1.0 - swinging) * params.leg_mask)
     body_velocity = stance_net.body_velocity_command(params, o_walk, n_stance)
     qdot_stance = stance_net.stance_velocities(sensors, body_velocity, params, cfg)

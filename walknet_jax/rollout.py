@@ -13,7 +13,7 @@ from collections.abc import Callable
 import jax
 import jax.numpy as jnp
 
-from walknet_jax import controller
+from walknet_jax import controller, specialize
 from walknet_jax.bodies import get_body
 from walknet_jax.struct import PyTreeNode
 from walknet_jax.types import Config, ControllerState, Params
@@ -132,18 +132,31 @@ def simulate(
 
 
 @functools.partial(jax.jit, static_argnames=("cfg",))
-def rollout(params: Params, cfg: Config, key: jax.Array) -> Record:
-    """Jitted rollout of one hexapod; returns its Record."""
+def _rollout(params: Params, cfg: Config, key: jax.Array) -> Record:
     return simulate(params, cfg, key)[1]
 
 
 @functools.partial(jax.jit, static_argnames=("cfg",))
+def _rollout_batch(params: Params, cfg: Config, keys: jax.Array) -> Record:
+    return jax.vmap(lambda p, k: simulate(p, cfg, k)[1])(params, keys)
+
+
+def rollout(params: Params, cfg: Config, key: jax.Array) -> Record:
+    """Jitted rollout of one hexapod; returns its Record.
+
+    ``cfg`` is first specialised to concrete ``params`` (``specialize.py``: only the real
+    coordination edges, rule 6 and the swing reflexes compiled out where their gains are 0).
+    """
+    return _rollout(params, specialize.specialize(params, cfg), key)
+
+
 def rollout_batch(params: Params, cfg: Config, keys: jax.Array) -> Record:
     """Jitted, vmapped rollout over the leading axis of ``params`` leaves and ``keys``.
 
     Every leaf of ``params`` must carry the batch axis (use ``sweep.broadcast_params``).
+    ``cfg`` is first specialised to concrete ``params`` over the whole batch (as ``rollout``).
     """
-    return jax.vmap(lambda p, k: simulate(p, cfg, k)[1])(params, keys)
+    return _rollout_batch(params, specialize.specialize(params, cfg), keys)
 
 
 def batch_params(params: Params, n: int) -> Params:

@@ -40,11 +40,15 @@ def rule1(swinging, time_in_state, v, rules: RuleParams, cfg: Config):
     Returns:
         (6, 6) shifts, m.
     """
+    return rules.r1_swing_shift * rule1_activity(swinging, time_in_state, v, rules, cfg)[:, None]
+
+
+def rule1_activity(swinging, time_in_state, v, rules: RuleParams, cfg: Config):
+    """(6,) per-sender factor of rule 1: swing + ``r1_stance_ratio`` · early stance."""
     early_stance = (1.0 - swinging) * gates.window(
         time_in_state, 0.0, delay_1b(v, rules), cfg, scale=0.1
     )
-    active = swinging + rules.r1_stance_ratio * early_stance
-    return rules.r1_swing_shift * active[:, None]
+    return swinging + rules.r1_stance_ratio * early_stance
 
 
 def rule2(swinging, time_in_state, rules: RuleParams, cfg: Config):
@@ -55,9 +59,13 @@ def rule2(swinging, time_in_state, rules: RuleParams, cfg: Config):
     Returns:
         (6, 6) shifts, m.
     """
+    return rules.r2_shift * rule2_activity(swinging, time_in_state, rules, cfg)[:, None]
+
+
+def rule2_activity(swinging, time_in_state, rules: RuleParams, cfg: Config):
+    """(6,) per-sender factor of rule 2: 1 in the window after the sender's stance onset."""
     lo = rules.r2_start
-    active = (1.0 - swinging) * gates.window(time_in_state, lo, lo + rules.r2_duration, cfg, 0.1)
-    return rules.r2_shift * active[:, None]
+    return (1.0 - swinging) * gates.window(time_in_state, lo, lo + rules.r2_duration, cfg, 0.1)
 
 
 def rule3_thresholds(v, stance_length, rules: RuleParams):
@@ -100,6 +108,13 @@ def rule3(swinging, foot_x, pep_x, aep_x, direction, v, rules: RuleParams, cfg: 
     Returns:
         (6, 6) shifts, m.
     """
+    ipsi, contra, stance = rule3_activity(swinging, foot_x, pep_x, aep_x, direction, v, rules, cfg)
+    active = rules.r3_is_ipsi * ipsi[:, None] + (1.0 - rules.r3_is_ipsi) * contra[:, None]
+    return rules.r3_shift * active * stance[:, None]
+
+
+def rule3_activity(swinging, foot_x, pep_x, aep_x, direction, v, rules: RuleParams, cfg: Config):
+    """(6,) each per-sender factors of rule 3: in the ipsi window, in the contra window, stance."""
     position = direction * (foot_x - pep_x)
     thr_ipsi, thr_contra = rule3_thresholds(v, jnp.abs(aep_x - pep_x), rules)
 
@@ -109,9 +124,7 @@ def rule3(swinging, foot_x, pep_x, aep_x, direction, v, rules: RuleParams, cfg: 
 
     ipsi = in_window(thr_ipsi, rules.r3_window[0])
     contra = in_window(thr_contra, rules.r3_window[1])
-    stance = 1.0 - swinging
-    active = rules.r3_is_ipsi * ipsi[:, None] + (1.0 - rules.r3_is_ipsi) * contra[:, None]
-    return rules.r3_shift * active * stance[:, None]
+    return ipsi, contra, 1.0 - swinging
 
 
 def rule5(rel_load_signal, swinging, rules: RuleParams):
@@ -126,8 +139,12 @@ def rule5(rel_load_signal, swinging, rules: RuleParams):
     Returns:
         (6, 6) diagonal shifts, m.
     """
-    own = rules.r5_pep_gain * jnp.clip(rel_load_signal, -1.0, 2.0) * (1.0 - swinging)
-    return jnp.diag(own)
+    return jnp.diag(rule5_own(rel_load_signal, swinging, rules))
+
+
+def rule5_own(rel_load_signal, swinging, rules: RuleParams):
+    """(6,) rule-5 shift of each leg's own PEP, m (the diagonal of ``rule5``)."""
+    return rules.r5_pep_gain * jnp.clip(rel_load_signal, -1.0, 2.0) * (1.0 - swinging)
 
 
 def middle_leg_influence(swinging, foot_x, pep_x, aep_x, direction, v, rules: RuleParams, cfg):
@@ -151,14 +168,21 @@ def middle_leg_influence(swinging, foot_x, pep_x, aep_x, direction, v, rules: Ru
     Returns:
         (6, 6) shifts, m.
     """
+    held, trigger = middle_leg_activity(swinging, foot_x, pep_x, aep_x, direction, v, rules, cfg)
+    hold = rules.middle_shift * held[:, None]
+    return hold + rules.middle_trigger_shift * trigger[:, None]
+
+
+def middle_leg_activity(swinging, foot_x, pep_x, aep_x, direction, v, rules: RuleParams, cfg):
+    """(6,) each per-sender factors of the middle-leg influence: hold (swing or early stance),
+    trigger (in the window below the threshold)."""
     position = direction * (foot_x - pep_x)
     c0, c1 = rules.middle_threshold[0], rules.middle_threshold[1]
     thr = jnp.minimum(c0 + c1 * v, 1.0) * jnp.abs(aep_x - pep_x)
     stance = 1.0 - swinging
     early = stance * gates.above(position - thr, cfg, scale=0.01)
     trigger = stance * gates.window(position, thr - rules.r3_window[0], thr, cfg, scale=0.01)
-    hold = rules.middle_shift * (swinging + early)[:, None]
-    return hold + rules.middle_trigger_shift * trigger[:, None]
+    return swinging + early, trigger
 
 
 def all_shifts(
@@ -189,6 +213,26 @@ def all_shifts(
             middle_leg_influence(swinging, foot_x, pep_x, aep_x, direction, v, rules, cfg),
         ]
     )
+
+
+def activities(
+    swinging, time_in_state, foot_x, pep_x, aep_x, direction, velocity, rel_load_signal, rules, cfg
+) -> dict:
+    """Per-sender factors (6,) of every rule, whose products with the (6, 6) tables are
+    ``all_shifts`` (the sparse channels of ``channels.py`` use them edge by edge)."""
+    v = rules.velocity_scale * jnp.abs(velocity)
+    ipsi, contra, stance = rule3_activity(swinging, foot_x, pep_x, aep_x, direction, v, rules, cfg)
+    hold, trigger = middle_leg_activity(swinging, foot_x, pep_x, aep_x, direction, v, rules, cfg)
+    return {
+        "r1": rule1_activity(swinging, time_in_state, v, rules, cfg),
+        "r2": rule2_activity(swinging, time_in_state, rules, cfg),
+        "r3_ipsi": ipsi,
+        "r3_contra": contra,
+        "stance": stance,
+        "r5_own": rule5_own(rel_load_signal, swinging, rules),
+        "middle_hold": hold,
+        "middle_trigger": trigger,
+    }
 
 
 def edge_masks(rules: RuleParams) -> jnp.ndarray:

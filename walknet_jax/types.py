@@ -300,6 +300,14 @@ class Config:
         terrain: MJX body: ``()`` = flat floor (``models/hexapod.xml``), else a terrain spec
             ``(kind, *numbers)`` of ``walknet_jax.terrain`` (a hole, a bar …) built into a
             variant of the same model.
+        rule_edges: coordination channels carried: ``None`` = all ``(N_RULES, 6, 6)`` (dense),
+            else sorted ``(rule, sender, receiver)`` triples (``channels.py``; the state's
+            ``channel`` is then (E,)). ``rollout``/``rollout_batch`` set it from the Params
+            (``specialize.py``).
+        rule6: rule 6 compiled in (``None``/``True``) or out (``False``, valid only with
+            ``Rule6Params.gain`` 0; ``specialize.py`` sets it so for such Params).
+        swing_reflexes: searching and the levator reflex compiled in (``None``/``True``) or out
+            (``False``, valid only with both gains 0; set so by ``specialize.py``).
     """
 
     body: Literal["kinematic", "mjx"] = "kinematic"
@@ -312,6 +320,9 @@ class Config:
     soft: bool = False
     tau_soft: float = 0.05
     terrain: tuple = ()
+    rule_edges: tuple | None = None
+    rule6: bool | None = None
+    swing_reflexes: bool | None = None
 
     def __post_init__(self) -> None:
         if self.body not in ("kinematic", "mjx"):
@@ -326,6 +337,11 @@ class Config:
             raise ValueError("Config.record_stride and Config.n_substeps must be ≥ 1")
         if self.impl not in ("jax", "warp"):
             raise ValueError(f"Config.impl must be 'jax' or 'warp', got {self.impl!r}")
+        if self.rule_edges is not None and not all(
+            isinstance(e, tuple) and len(e) == 3 and 0 <= e[0] < N_RULES and 0 <= min(e[1:])
+            and max(e[1:]) < 6 for e in self.rule_edges
+        ):  # fmt: skip
+            raise ValueError("Config.rule_edges must be (rule, sender, receiver) triples")
 
     @property
     def n_steps(self) -> int:

@@ -1,0 +1,85 @@
+"""Static specialisation of a ``Config`` to concrete ``Params`` (issue 7: kinematic throughput).
+
+Three parts of the controller cost every step whether or not they can act:
+
+* the coordination channels: dense ``(N_RULES, 6, 6)`` = 216 units, of which the presets use 56
+  (both walking directions); ``Config.rule_edges`` carries only the listed edges
+  (``channels.py``, same shifts up to float rounding of the per-receiver sums);
+* rule 6, the treading-on-tarsus reflex (``rule6.py``): off exactly when ``Rule6Params.gain``
+  is 0 (the presets); ``Config.rule6 = False`` compiles it out;
+* searching and the levator reflex (``swing_reflexes.py``): off exactly when both gains are 0
+  (the presets); ``Config.swing_reflexes = False`` compiles them out.
+
+The Config defaults (``None``) keep everything in: the dense channels, rule 6 and the reflexes
+are traced and switched by their Params, so a function that traces Params (a fit, a gradient, a
+user's own jit) behaves as before. ``specialize`` is applied by ``rollout.rollout`` and
+``rollout.rollout_batch`` to concrete Params: it fills each ``None`` from the Params (the edge
+list of their non-zero tables, off where a gain is 0 over the whole batch) and checks a value
+the caller set against the Params, so a feature switched on in the Params is never silently
+dropped by a static switch. Params with another edge pattern or a switched-on feature give
+another Config, i.e. one more compilation.
+"""
+
+from __future__ import annotations
+
+import jax
+import numpy as np
+
+from walknet_jax import channels
+from walknet_jax.types import Config, Params
+
+
+def _concrete(params: Params) -> bool:
+    return not any(isinstance(x, jax.core.Tracer) for x in jax.tree_util.tree_leaves(params))
+
+
+def check(params: Params, cfg: Config) -> None:
+    """Raise ``ValueError`` if a static switch of ``cfg`` drops something ``params`` turns on.
+
+    Args:
+        params: concrete parameters (any leading batch axes).
+        cfg: configuration whose ``rule6``, ``swing_reflexes`` and ``rule_edges`` are checked.
+    """
+    if cfg.rule6 is False and np.any(np.asarray(params.rule6.gain) != 0):
+        raise ValueError("Config.rule6=False but Params.rule6.gain != 0: rule 6 would be off")
+    reflex = params.swing_reflex
+    gains = np.concatenate([np.ravel(reflex.search_gain), np.ravel(reflex.levator_gain)])
+    if cfg.swing_reflexes is False and np.any(gains != 0):
+        raise ValueError(
+            "Config.swing_reflexes=False but a search/levator gain != 0: it would be off"
+        )
+    if cfg.rule_edges is not None:
+        missing = channels.missing_edges(params.rules, cfg.rule_edges)
+        if missing:
+            raise ValueError(
+                f"Config.rule_edges lacks edges the rule tables use (rule, sender, receiver): "
+                f"{missing[:8]}{' …' if len(missing) > 8 else ''}"
+            )
+
+
+def specialize(params: Params, cfg: Config) -> Config:
+    """``cfg`` with its ``None`` switches decided from concrete ``params`` (see module doc).
+
+    Traced Params (inside a jit, grad or vmap) return ``cfg`` unchanged: the dense, fully
+    general controller.
+
+    Args:
+        params: parameters of one hexapod or a batch (any leading axes).
+        cfg: static configuration.
+
+    Returns:
+        Config with ``rule_edges`` (sorted triples), ``rule6`` and ``swing_reflexes`` set.
+    """
+    if not _concrete(params):
+        return cfg
+    check(params, cfg)
+    changes = {}
+    if cfg.rule_edges is None:
+        changes["rule_edges"] = channels.edges_for(params.rules)
+    if cfg.rule6 is None and not np.any(np.asarray(params.rule6.gain) != 0):
+        changes["rule6"] = False
+    reflex = params.swing_reflex
+    gains = np.concatenate([np.ravel(reflex.search_gain), np.ravel(reflex.levator_gain)])
+    if cfg.swing_reflexes is None and not np.any(gains != 0):
+        changes["swing_reflexes"] = False
+    return cfg.replace(**changes)
