@@ -78,6 +78,16 @@ def test_swing_net_2_speed_within_15_percent(result):
     assert abs(m["speed_ratio"] - 1.0) <= backward.SPEED_TOLERANCE
 
 
+def test_swing_net_1_cannot_lift_the_leg_walking_backward(result):
+    # Seed Sect. 3.1: Swing-net 1 "cannot directly be used for backward walking": its lift is
+    # crosstalk from α protraction, absent in a backward swing. Nets 2 and 3 lift either way.
+    net1 = result.metrics["swing_net_1"]
+    assert max(net1["backward"]["swing_clearance_m"]) < 0.002  # the swinging foot drags
+    assert min(net1["forward"]["swing_clearance_m"]) > 0.03
+    for m in result.metrics["runs"]:
+        assert min(m["swing_clearance_m"]) > 0.03, (m["swing_net"], m["swing_clearance_m"])
+
+
 def test_reversal_switches_units_and_wave(result):
     rev = result.metrics["reversal"]
     assert rev["units_switched_to_bw"]

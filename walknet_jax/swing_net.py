@@ -5,7 +5,9 @@ target (AEP x from the Target-net, the default lateral foot position, and a poin
 ``target_depth`` below the ground so that the foot touches down). They differ in how the leg is
 lifted:
 
-1. β gets crosstalk from α: lift proportional to the protraction velocity (forward only).
+1. β gets crosstalk from α: lift proportional to the protraction velocity (α̇ > 0). A backward
+   swing retracts α, so the foot is not lifted (seed: net 1 "cannot directly be used for
+   backward walking"; the ``backward`` scenario shows the dragging foot).
 2. β has an antagonistic element: the difference of a fast and a slow low-pass filter of the
    swing motivation (excitation then delayed inhibition) raises the leg first, then lowers it;
    independent of α, so it works backward too.
@@ -69,8 +71,8 @@ def swing_velocities(
         aep_target_x: (6,) swing target x, m.
         o_swing: (6,) swing unit outputs (drive the lift elements of nets 2 and 3).
         lift_state: (6, 2) low-pass states of o_swing (fast, slow).
-        direction: () or (6,) +1 forward, −1 backward (protraction sign for Swing-net 1's
-            crosstalk; per leg during a rule-6 TOT step, which swings against the walk).
+        direction: () or (6,) +1 forward, −1 backward; not used by any of the three nets (Swing-
+            net 1's lift follows α protraction whatever the walking direction, seed Sect. 3.1).
         swing: Swing-net parameters.
         body_height: () desired body height, m.
         cfg: ``cfg.swing_net`` selects the net.
@@ -91,7 +93,8 @@ def swing_velocities(
         error = error.at[:, 1].add(swing.lift * jnp.maximum(o_swing - lift_state[:, 1], 0.0))
     qdot = jnp.clip(swing.gain[None, :] * error, -swing.max_speed, swing.max_speed)
     if cfg.swing_net == 1:
-        # β crosstalk from α: lifts the leg while α protracts (forward walking only).
-        lift = swing.crosstalk * jnp.maximum(direction * qdot[:, 0], 0.0)
+        # β crosstalk from α: lifts the leg while α protracts (seed Sect. 3.1, "during the
+        # forward directed movement of the α-joint"), so not in a backward swing.
+        lift = swing.crosstalk * jnp.maximum(qdot[:, 0], 0.0)
         qdot = qdot.at[:, 1].add(lift)
     return jnp.clip(qdot, -swing.max_speed, swing.max_speed)

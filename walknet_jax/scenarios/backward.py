@@ -15,6 +15,11 @@ contralateral legs are within 1/6 cycle of anti-phase (the offset of an ideal te
 ipsilateral metachronal wave runs in the walking direction (front → middle → hind leg, each
 onset 0.05–0.5 cycle after its anterior neighbour's). A reversal run (forward, then the command
 changes sign) shows the switch of the fw/bw units and of the wave.
+
+Negative control (seed Sect. 3.1: "A disadvantage of Swing-net 1 is that it cannot directly be
+used for backward walking"): Swing-net 1 lifts the leg by crosstalk from the α joint's
+protraction, so in a backward swing (α retracts) the foot is not lifted at all and drags over
+the ground (``swing_clearance``), while it clears the ground forward and with nets 2 and 3.
 """
 
 from __future__ import annotations
@@ -89,6 +94,22 @@ def pattern_metrics(swinging, dt: float, body_x, fell, velocity: float, transien
         "wave_phase": wave,
         "pattern_phase": pattern,
     }
+
+
+def swing_clearance(swinging, foot_z) -> list[float]:
+    """Per leg, the highest foot position during swing above the mean stance foot height, m.
+
+    Args:
+        swinging: (T, 6) swing record; foot_z: (T, 6) foot z in the body frame, m.
+
+    Returns:
+        (6,) list, NaN for a leg that never swings.
+    """
+    sw, z = np.asarray(swinging) > 0.5, np.asarray(foot_z)
+    return [
+        float(z[sw[:, j], j].max() - z[~sw[:, j], j].mean()) if sw[:, j].any() else float("nan")
+        for j in range(6)
+    ]
 
 
 def mirror_distance(bw: dict, fw: dict) -> float:
@@ -192,6 +213,7 @@ def run(out: Path, quick: bool) -> ScenarioResult:
             rec, _ = chain([v] * n_run, net, segment)
             m = pattern_metrics(rec.swinging, dt, rec.x, rec.fell, v, transient)
             m["swing_net"], m["meets_claim"] = net, meets_claim(m)
+            m["swing_clearance_m"] = swing_clearance(rec.swinging, rec.foot_z)
             runs[(net, v)] = (rec.swinging, m)
             per_run.append(m)
     # Speed ratio of forward walking at +|v| (same net), for the symmetry check.
@@ -202,6 +224,12 @@ def run(out: Path, quick: bool) -> ScenarioResult:
         m["forward_speed_ratio"] = fm["speed_ratio"]
         m["forward_contra_deviation_max"] = fm["contra_deviation_max"]
         m["mirror_distance"] = mirror_distance(m, fm)
+    # Negative control: Swing-net 1 backward and forward at the first velocity's |v|.
+    net1 = {}
+    for name, v in (("backward", velocities[0]), ("forward", -velocities[0])):
+        rec, _ = chain([v] * n_run, 1, segment)
+        m1 = pattern_metrics(rec.swinging, dt, rec.x, rec.fell, v, transient)
+        net1[name] = m1 | {"swing_clearance_m": swing_clearance(rec.swinging, rec.foot_z)}
     rev, units = chain([0.2] * n_fw + [-0.2] * n_bw, 2, segment)
     half = n_fw * round(segment / dt)
     before = pattern_metrics(rev.swinging[:half], dt, rev.x[:half], rev.fell[:half], 0.2, 2.0)
@@ -235,5 +263,5 @@ def run(out: Path, quick: bool) -> ScenarioResult:
         "the command, swing CV <= 0.1, contralateral legs within 1/6 cycle of anti-phase, "
         "metachronal wave front -> hind (in the walking direction)."
     )
-    metrics = {"runs": per_run, "reversal": reversal_metrics}
+    metrics = {"runs": per_run, "reversal": reversal_metrics, "swing_net_1": net1}
     return ScenarioResult("backward", claim, passed, metrics, figures)
