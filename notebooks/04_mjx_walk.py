@@ -39,6 +39,7 @@ import ipywidgets as widgets
 from IPython.display import HTML, display
 from matplotlib.figure import Figure
 
+from walknet_jax import hexapod_view as hv
 from walknet_jax import notebook_widgets as nw
 from walknet_jax import plots
 from walknet_jax.legs import parse_mask
@@ -55,16 +56,16 @@ print(f"smoke mode: {nw.smoke_mode()}, figures in {nw.output_dir()}")
 BODY, reason = "mjx", ""
 try:
     CFG = nw.run_config(SIZE, body="mjx")
-    walk = nw.trajectory(nw.make_params(PRESET, VELOCITY), CFG)
-    ok, reason = nw.walk_check(walk, VELOCITY)
+    walk = hv.trajectory(nw.make_params(PRESET, VELOCITY), CFG)
+    ok, reason = hv.walk_check(walk, VELOCITY)
 except Exception as err:  # noqa: BLE001 - any failure of the MJX body means: fall back
     ok, reason = False, f"the MJX body failed: {type(err).__name__}: {err}"
 if not ok:
     BODY = "kinematic"
     print(f"MJX body not usable here ({reason}) -> using the kinematic body instead.")
     CFG = nw.run_config(SIZE, body="kinematic").replace(duration=SIZE.mjx_duration)
-    walk = nw.trajectory(nw.make_params(PRESET, VELOCITY), CFG)
-    ok, reason = nw.walk_check(walk, VELOCITY)
+    walk = hv.trajectory(nw.make_params(PRESET, VELOCITY), CFG)
+    ok, reason = hv.walk_check(walk, VELOCITY)
 print(f"{BODY} body, v = {VELOCITY} m/s: {reason}")
 
 # %% [markdown]
@@ -76,7 +77,7 @@ print(f"{BODY} body, v = {VELOCITY} m/s: {reason}")
 
 # %%
 frames = (
-    nw.mujoco_frames(walk["qpos"][:: max(1, len(walk["qpos"]) // 4)]) if BODY == "mjx" else None
+    hv.mujoco_frames(walk["qpos"][:: max(1, len(walk["qpos"]) // 4)]) if BODY == "mjx" else None
 )
 if frames:
     fig_r = Figure(figsize=(3.2 * len(frames), 2.6), layout="constrained")
@@ -89,19 +90,19 @@ if frames:
 else:
     print("No OpenGL backend for MuJoCo's renderer here: showing matplotlib stick figures.")
 
-strip = nw.filmstrip(walk, 4, title=f"{BODY} body, v = {VELOCITY} m/s")
+strip = hv.filmstrip(walk, 4, title=f"{BODY} body, v = {VELOCITY} m/s")
 nw.save(strip, "04_walk_filmstrip")
 display(strip)
 
 # %%
-anim = nw.animation(walk, SIZE.n_frames, title=f"{BODY}:")
+anim = hv.animation(walk, SIZE.n_frames, title=f"{BODY}:")
 anim.save(nw.output_dir() / "04_walk.gif", writer="pillow", dpi=60)
 display(HTML(anim.to_jshtml()))
 
 # %% [markdown]
 # ## 3. Scrub through time
 #
-# The callback `nw.frame_view` draws the hexapod at the chosen time.
+# The callback `hv.frame_view` draws the hexapod at the chosen time.
 
 # %%
 time_slider = widgets.FloatSlider(
@@ -112,7 +113,7 @@ time_slider = widgets.FloatSlider(
     description="t (s)",
     continuous_update=False,
 )
-time_view = widgets.interact(lambda t: nw.frame_view(walk, t), t=time_slider)
+time_view = widgets.interact(lambda t: hv.frame_view(walk, t), t=time_slider)
 
 # %%
 fig_ff = plots.footfall_diagram(
@@ -131,10 +132,10 @@ display(fig_ff)
 # %%
 AMPUTATED = "R2"
 mask = parse_mask(AMPUTATED)
-walk_amp = nw.trajectory(nw.make_params(PRESET, VELOCITY, amputated=AMPUTATED), CFG)
-ok_amp, reason_amp = nw.walk_check(walk_amp, VELOCITY)
+walk_amp = hv.trajectory(nw.make_params(PRESET, VELOCITY, amputated=AMPUTATED), CFG)
+ok_amp, reason_amp = hv.walk_check(walk_amp, VELOCITY)
 print(f"{BODY} body without {AMPUTATED}: {reason_amp}")
-strip_amp = nw.filmstrip(walk_amp, 4, leg_mask=mask, title=f"{BODY} body without {AMPUTATED}")
+strip_amp = hv.filmstrip(walk_amp, 4, leg_mask=mask, title=f"{BODY} body without {AMPUTATED}")
 nw.save(strip_amp, "04_amputated_filmstrip")
 fig_ff_amp = plots.footfall_diagram(
     walk_amp["swinging"], CFG.ctrl_dt, leg_mask=mask, title=f"Footfall without {AMPUTATED}"

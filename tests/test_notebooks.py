@@ -21,6 +21,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from walknet_jax import hexapod_view as hv
 from walknet_jax import legs, presets
 from walknet_jax import notebook_widgets as nw
 
@@ -126,18 +127,18 @@ def test_rules_callback_amputation_removes_the_leg():
 
 
 def test_trajectory_stick_figure_and_frame_view():
-    traj = nw.trajectory(nw.make_params(velocity=0.4), CFG)
+    traj = hv.trajectory(nw.make_params(velocity=0.4), CFG)
     assert traj["qpos"].shape == (CFG.n_steps, 25) and traj["swinging"].shape == (CFG.n_steps, 6)
-    ok, reason = nw.walk_check(traj, 0.4)
+    ok, reason = hv.walk_check(traj, 0.4)
     assert ok, reason
     i = len(traj["time"]) // 2
-    pts = nw.stick_points(traj["qpos"][i])
+    pts = hv.stick_points(traj["qpos"][i])
     assert pts.shape == (6, 3, 3)
     stance = traj["swinging"][i] < 0.5
     np.testing.assert_allclose(pts[stance, 2, 2], 0.0, atol=5e-3)  # stance feet on the ground
-    fig = nw.frame_view(traj, float(traj["time"][i]))
+    fig = hv.frame_view(traj, float(traj["time"][i]))
     assert fig.axes[0].name == "3d" and "red: swing" in fig.axes[0].get_title()
-    strip = nw.filmstrip(traj, 3)
+    strip = hv.filmstrip(traj, 3)
     assert len(strip.axes) == 3
 
 
