@@ -93,6 +93,14 @@ def topology(edges: tuple) -> Topology:
     return Topology(rule, sender, receiver, slices, receiver_sum, onehot[slices[3]])
 
 
+def _at_edges(vectors: jnp.ndarray, topo: Topology) -> tuple[jnp.ndarray, jnp.ndarray]:
+    """(n, 6) per-leg vectors → their values at each edge's sender and receiver, (n, E) each.
+
+    (Static gathers; products with one-hot matrices measured slower in the full step.)
+    """
+    return vectors[:, topo.sender], vectors[:, topo.receiver]
+
+
 def _masks(topo: Topology, rules: T.RuleParams, direction: int | None):
     """(E,) 1 where the edge is one of the rule's edges walking forward (+1) / backward (−1)."""
     parts = []
@@ -108,6 +116,47 @@ def _masks(topo: Topology, rules: T.RuleParams, direction: int | None):
     return jnp.concatenate(parts)
 
 
+#: Rule index → the RuleParams tables its per-edge shifts (and rule 4's target) read.
+SHIFT_TABLES = {
+    0: ("r1_swing_shift",),
+    1: ("r2_shift",),
+    2: ("r3_shift", "r3_is_ipsi"),
+    3: ("r4_weight",),
+    5: ("middle_shift", "middle_trigger_shift"),
+}
+
+
+def edge_tables(params: T.Params, edges: tuple) -> dict:
+    """Loop-invariant per-edge values of one hexapod's Params (the gathers of the tables).
+
+    ``rollout.simulate`` computes them once per rollout (``controller.prepare``), outside the
+    time scan, so the step itself does no gathers from (6, 6) tables.
+
+    Returns:
+        dict of ``mask_fw``, ``mask_bw`` (E,) drive masks walking forward / backward,
+        ``inhibition``, ``gain`` (E,) of each edge's rule, ``missing`` (E,) the receiver's
+        middle leg missing, ``coactivation`` (fw, bw) (6, 6) rule-5 tables, and per table
+        name of ``SHIFT_TABLES`` (fw, bw) entries on its rule's edges.
+    """
+    topo = topology(edges)
+    rules = params.rules
+    out = {
+        "mask_fw": _masks(topo, rules, 1),
+        "mask_bw": _masks(topo, rules, -1),
+        "inhibition": rules.channel_inhibition[topo.rule],
+        "gain": rules.gain[topo.rule],
+        "missing": pep.middle_leg_missing(params.leg_mask)[topo.receiver],
+        "coactivation": (rules.r5_coactivation, rules.r5_coactivation[MIRROR][:, MIRROR]),
+    }
+    for r, names in SHIFT_TABLES.items():
+        sl = topo.slices[r]
+        s, k = topo.sender[sl], topo.receiver[sl]
+        for name in names:
+            table = getattr(rules, name)
+            out[name] = (table[s, k], table[MIRROR[s], MIRROR[k]])
+    return out
+
+
 def init_channels(rules: T.RuleParams, direction, edges: tuple) -> jnp.ndarray:
     """(E,) initial channel activations: the walking direction's edges open (``init_controller``)."""
     topo = topology(edges)
@@ -115,65 +164,72 @@ def init_channels(rules: T.RuleParams, direction, edges: tuple) -> jnp.ndarray:
     return (masks * (1.0 - rules.channel_inhibition[topo.rule])).astype(jnp.float32)
 
 
-def channel_inputs(o_forward, o_backward, o_leg, o_target_fw, o_target_bw, params, edges):
-    """(E,) inputs of the edges' channel units: ``controller.channel_inputs`` at the edges."""
+def channel_inputs(o_forward, o_backward, o_leg, o_target_fw, o_target_bw, tables, edges):
+    """(E,) inputs of the edges' channel units: ``controller.channel_inputs`` at the edges.
+
+    Args:
+        o_forward, o_backward: () direction unit outputs; o_leg, o_target_fw, o_target_bw: (6,)
+            leg and Target-net unit outputs; tables: ``edge_tables``; edges: the edge list.
+    """
     topo = topology(edges)
-    s, k = topo.sender, topo.receiver
-    both = o_leg[s] * o_leg[k]
-    missing = pep.middle_leg_missing(params.leg_mask)[k]
+    at_s, at_k = _at_edges(jnp.stack([o_leg, o_target_fw, o_target_bw]), topo)
+    both = at_s[0] * at_k[0]
     is4, is_mid = (topo.rule == 3), (topo.rule == 5)
 
     def drive(masks, o_direction, o_target):
         d = o_direction * both
-        base = jnp.where(is4, o_target[k] * both, d)
-        return masks * jnp.where(is_mid, d * missing, base)
+        base = jnp.where(is4, o_target * both, d)
+        return masks * jnp.where(is_mid, d * tables["missing"], base)
 
-    fw = drive(_masks(topo, params.rules, 1), o_forward, o_target_fw)
-    bw = drive(_masks(topo, params.rules, -1), o_backward, o_target_bw)
-    return fw + bw - params.rules.channel_inhibition[topo.rule]
+    fw = drive(tables["mask_fw"], o_forward, at_k[1])
+    bw = drive(tables["mask_bw"], o_backward, at_k[2])
+    return fw + bw - tables["inhibition"]
 
 
-def shifts(activity: dict, rules: T.RuleParams, direction, edges: tuple) -> jnp.ndarray:
+def shifts(activity: dict, tables: dict, direction, edges: tuple) -> jnp.ndarray:
     """(E,) PEP shift of each edge before gating, m (``rules.all_shifts`` at the edges).
 
     Args:
         activity: per-sender factors (6,) each: ``r1``, ``r2``, ``r3_ipsi``, ``r3_contra``,
             ``stance``, ``r5_own``, ``middle_hold``, ``middle_trigger`` (``rules.*_activity``).
-        rules: the forward rule parameters (the backward tables are read mirrored).
+        tables: ``edge_tables`` (forward and mirrored backward entries).
         direction: () +1 forward, −1 backward.
     """
     topo = topology(edges)
     fwd = direction > 0
+
+    def at(name):
+        fw, bw = tables[name]
+        return jnp.where(fwd, fw, bw)
+
+    names = ("r1", "r2", "r3_ipsi", "r3_contra", "stance", "r5_own", "middle_hold")
+    names = (*names, "middle_trigger")
+    values, _ = _at_edges(jnp.stack([activity[n] for n in names]), topo)
+    a = dict(zip(names, values, strict=True))
     parts = []
     for r, sl in enumerate(topo.slices):
-        s, k = topo.sender[sl], topo.receiver[sl]
-
-        def at(name, s=s, k=k):
-            table = getattr(rules, name)
-            return jnp.where(fwd, table[s, k], table[MIRROR[s], MIRROR[k]])
-
         if r == 0:
-            parts.append(at("r1_swing_shift") * activity["r1"][s])
+            parts.append(at("r1_swing_shift") * a["r1"][sl])
         elif r == 1:
-            parts.append(at("r2_shift") * activity["r2"][s])
+            parts.append(at("r2_shift") * a["r2"][sl])
         elif r == 2:
             ipsi = at("r3_is_ipsi")
-            act = ipsi * activity["r3_ipsi"][s] + (1.0 - ipsi) * activity["r3_contra"][s]
-            parts.append(at("r3_shift") * act * activity["stance"][s])
+            act = ipsi * a["r3_ipsi"][sl] + (1.0 - ipsi) * a["r3_contra"][sl]
+            parts.append(at("r3_shift") * act * a["stance"][sl])
         elif r == 3:
-            parts.append(jnp.zeros(len(s)))  # rule 4 moves the AEP, not the PEP
+            parts.append(jnp.zeros(sl.stop - sl.start))  # rule 4 moves the AEP, not the PEP
         elif r == 4:
-            parts.append(activity["r5_own"][s])
+            parts.append(a["r5_own"][sl])
         else:
-            hold = at("middle_shift") * activity["middle_hold"][s]
-            parts.append(hold + at("middle_trigger_shift") * activity["middle_trigger"][s])
+            hold = at("middle_shift") * a["middle_hold"][sl]
+            parts.append(hold + at("middle_trigger_shift") * a["middle_trigger"][sl])
     return jnp.concatenate(parts)
 
 
-def coactivation(rules: T.RuleParams, direction) -> jnp.ndarray:
+def coactivation(tables: dict, direction) -> jnp.ndarray:
     """(6, 6) rule-5 coactivation table of the walking direction (``rules_for_direction``)."""
-    table = rules.r5_coactivation
-    return jnp.where(direction > 0, table, table[MIRROR][:, MIRROR])
+    fw, bw = tables["coactivation"]
+    return jnp.where(direction > 0, fw, bw)
 
 
 def pep_shift(edge_shifts: jnp.ndarray, gated: jnp.ndarray, edges: tuple) -> jnp.ndarray:
@@ -181,13 +237,13 @@ def pep_shift(edge_shifts: jnp.ndarray, gated: jnp.ndarray, edges: tuple) -> jnp
     return (edge_shifts * gated) @ topology(edges).receiver_sum
 
 
-def rule4_target(foot_x, aep_x, pep_x, gated, rules: T.RuleParams, direction, edges: tuple):
+def rule4_target(foot_x, aep_x, pep_x, gated, tables, rules, direction, edges: tuple):
     """(6,) rule-4 swing target x (``target_net.rule4_target`` with the edges' channels), m."""
     topo = topology(edges)
     sl = topo.slices[3]
-    s, k = topo.sender[sl], topo.receiver[sl]
-    weight = jnp.where(direction > 0, rules.r4_weight[s, k], rules.r4_weight[MIRROR[s], MIRROR[k]])
+    fw, bw = tables["r4_weight"]
+    weight = jnp.where(direction > 0, fw, bw)
     mid = 0.5 * (aep_x + pep_x)
-    offset = ((foot_x - mid)[s] * (weight * gated[sl])) @ topo.r4_sum
+    offset = ((foot_x - mid)[topo.sender[sl]] * (weight * gated[sl])) @ topo.r4_sum
     limit = rules.r4_max_offset
     return aep_x + jnp.clip(offset, -limit, limit)

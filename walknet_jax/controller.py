@@ -103,8 +103,30 @@ def channel_inputs(o_forward, o_backward, o_leg, o_target_fw, o_target_bw, param
     return fw + bw - params.rules.channel_inhibition[:, None, None]
 
 
+def prepare(params: Params, cfg: Config) -> dict:
+    """Loop-invariant values of ``walknet_step`` that depend on Params only (static Config).
+
+    The per-edge rule tables of ``Config.rule_edges`` (``channels.edge_tables``) and the
+    gathered motivation weights of ``Config.motivation_connections``; empty for the dense
+    Config. ``rollout.simulate`` computes it once per rollout, outside the time scan, and
+    passes it to every step (gathers inside the scan are not hoisted by XLA on CPU).
+    """
+    out = {}
+    if cfg.rule_edges:
+        out["edges"] = channels.edge_tables(params, cfg.rule_edges)
+    if cfg.motivation_connections:
+        out["weights"] = motivation.gather_weights(
+            params.motivation.weights, cfg.motivation_connections
+        )
+    return out
+
+
 def walknet_step(
-    params: Params, cfg: Config, state: ControllerState, sensors: Sensors
+    params: Params,
+    cfg: Config,
+    state: ControllerState,
+    sensors: Sensors,
+    prepared: dict | None = None,
 ) -> tuple[ControllerState, Commands]:
     """One control step (``cfg.ctrl_dt``) of the Walknet controller.
 
@@ -113,11 +135,13 @@ def walknet_step(
         cfg: static configuration.
         state: controller state of the previous step.
         sensors: what the body reports now.
+        prepared: ``prepare(params, cfg)``, if already computed (else computed here).
 
     Returns:
         (new controller state, commands to the body).
     """
     dt = cfg.ctrl_dt
+    prepared = prepare(params, cfg) if prepared is None else prepared
     mp = params.motivation
 
     # 1. Motivation-unit outputs.
@@ -152,7 +176,11 @@ def walknet_step(
         inputs = inputs + rule6.motivation_inputs(state.rule6, params.rule6)  # TOT pulse
 
     # 4. Low-pass update of the whole network; swing state = swing output > stance output.
-    activation = motivation.update(state.activation, mp.weights, mp.bias, mp.tau, inputs, dt)
+    weights = prepared.get("weights", mp.weights)
+    connections = cfg.motivation_connections
+    activation = motivation.update(
+        state.activation, weights, mp.bias, mp.tau, inputs, dt, connections, "weights" in prepared
+    )
     new_leg_o = motivation.leg_outputs(activation)
     o_swing, o_stance, o_leg = new_leg_o[T.SWING], new_leg_o[T.STANCE], new_leg_o[T.LEG]
     if cfg.soft:
@@ -170,20 +198,20 @@ def walknet_step(
     o_tfw, o_tbw = new_leg_o[T.TARGET_FW], new_leg_o[T.TARGET_BW]
     rel_load = pep.relative_load(sensors.load, params.leg_mask)
     if cfg.rule_edges:
-        edges = cfg.rule_edges
-        drive = channels.channel_inputs(o_fw, o_bw, o_leg, o_tfw, o_tbw, params, edges)
+        edges, tables = cfg.rule_edges, prepared["edges"]
+        drive = channels.channel_inputs(o_fw, o_bw, o_leg, o_tfw, o_tbw, tables, edges)
         channel = state.channel + channel_rate * (drive - state.channel)
-        gated = motivation.outputs(channel) * params.rules.gain[channels.topology(edges).rule]
-        coact = channels.coactivation(params.rules, direction)
+        gated = motivation.outputs(channel) * tables["gain"]
+        coact = channels.coactivation(tables, direction)
         load_signal = pep.load_signal(rel_load, params.rules.replace(r5_coactivation=coact))
         activity = rules.activities(
             swinging, time_in_state, foot_x, pep_x, aep_x, direction, params.velocity,
             load_signal, params.rules, cfg,
         )  # fmt: skip
-        edge_shifts = channels.shifts(activity, params.rules, direction, edges)
+        edge_shifts = channels.shifts(activity, tables, direction, edges)
         pep_shift = channels.pep_shift(edge_shifts, gated, edges)
         new_target = channels.rule4_target(
-            foot_x, aep_x, pep_x, gated, params.rules, direction, edges
+            foot_x, aep_x, pep_x, gated, tables, params.rules, direction, edges
         )
     else:
         drive = channel_inputs(o_fw, o_bw, o_leg, o_tfw, o_tbw, params)

@@ -20,6 +20,8 @@ Hector net: behindPEP ±6.75 against gc 2.25).
 
 from __future__ import annotations
 
+import functools
+
 import jax.numpy as jnp
 import numpy as np
 
@@ -95,6 +97,8 @@ def update(
     tau: jnp.ndarray,
     external_input: jnp.ndarray,
     dt: float,
+    connections: tuple | None = None,
+    gathered: bool = False,
 ) -> jnp.ndarray:
     """One low-pass step of the whole network (synchronous update).
 
@@ -105,13 +109,58 @@ def update(
         tau: (N,) time constants, s.
         external_input: (N,) sensory / command input of this step.
         dt: control period, s.
+        connections: optional static sorted ``(target, source)`` pairs holding every non-zero
+            of ``weights`` (``Config.motivation_connections``): ``W @ o`` is then summed over
+            those only (the presets: 104 of 34 × 34, at most 4 per unit), same value up to
+            float rounding.
+        gathered: with ``connections``, ``weights`` is already ``gather_weights(W, connections)``
+            (L, N), computed once per rollout (``controller.prepare``).
 
     Returns:
         (N,) new activations.
     """
-    drive = bias + weights @ outputs(activation) + external_input
+    o = outputs(activation)
+    if connections:
+        w = weights if gathered else gather_weights(weights, connections)
+        source, _ = _sources(connections, activation.shape[-1])
+        recurrent = jnp.sum(w * o[source], axis=0)
+    else:
+        recurrent = weights @ o
+    drive = bias + recurrent + external_input
     rate = jnp.minimum(dt / tau, 1.0)
     return activation + rate * (drive - activation)
+
+
+def connections_of(weights) -> tuple:
+    """Sorted ``(target, source)`` pairs of the non-zeros of concrete ``weights`` (N, N),
+    union over any leading batch axes (``specialize.py``)."""
+    w = np.asarray(weights)
+    nz = (w.reshape(-1, *w.shape[-2:]) != 0).any(axis=0)
+    return tuple((int(t), int(s)) for t, s in zip(*np.nonzero(nz)))
+
+
+def gather_weights(weights: jnp.ndarray, connections: tuple) -> jnp.ndarray:
+    """(L, N) weight of each unit's l-th connection (0 on padding), from (N, N) ``weights``.
+
+    Loop-invariant: ``controller.prepare`` computes it once per rollout; ``update`` accepts it
+    in place of ``weights``.
+    """
+    n = weights.shape[-1]
+    source, valid = _sources(connections, n)
+    return jnp.where(valid, weights[np.arange(n)[None, :], source], 0.0)
+
+
+@functools.lru_cache(maxsize=32)
+def _sources(connections: tuple, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """(L, N) source index of each unit's l-th connection (padding: the unit itself) and
+    (L, N) validity, L = the most connections of one unit."""
+    rows = [[s for t, s in connections if t == u] for u in range(n)]
+    width = max(1, max(len(r) for r in rows))
+    source = np.tile(np.arange(n), (width, 1))
+    valid = np.zeros((width, n), dtype=bool)
+    for u, r in enumerate(rows):
+        source[: len(r), u], valid[: len(r), u] = r, True
+    return source, valid
 
 
 def command_inputs(velocity: jnp.ndarray, leg_mask: jnp.ndarray, stand_below: float = 0.005):

@@ -58,11 +58,14 @@ class Record(PyTreeNode):
 Perturbation = Callable[..., tuple]
 
 
-def closed_loop_step(params: Params, cfg: Config, body, carry, perturb=None):
-    """One control step of controller + body: ``carry = (controller state, body state)``."""
+def closed_loop_step(params: Params, cfg: Config, body, carry, perturb=None, prepared=None):
+    """One control step of controller + body: ``carry = (controller state, body state)``.
+
+    ``prepared``: optional ``controller.prepare(params, cfg)``, computed once per rollout.
+    """
     ctrl_state, body_state = carry
     sensors = body.sense(params, cfg, body_state)
-    ctrl_state, commands = controller.walknet_step(params, cfg, ctrl_state, sensors)
+    ctrl_state, commands = controller.walknet_step(params, cfg, ctrl_state, sensors, prepared)
     if perturb is not None:
         body_state, commands = perturb(params, cfg, sensors, ctrl_state, body_state, commands)
     body_state = body.advance(params, cfg, body_state, commands)
@@ -120,9 +123,10 @@ def simulate(
     if carry is None:
         carry = initial_state(params, cfg, key)
     n_records = cfg.n_steps // cfg.record_stride
+    prepared = controller.prepare(params, cfg)  # loop-invariant, outside the time scan
 
     def inner(c, _):
-        return closed_loop_step(params, cfg, body, c, perturb), None
+        return closed_loop_step(params, cfg, body, c, perturb, prepared), None
 
     def outer(c, _):
         c, _ = jax.lax.scan(inner, c, None, length=cfg.record_stride)

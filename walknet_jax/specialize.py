@@ -7,6 +7,8 @@ Three parts of the controller cost every step whether or not they can act:
   (``channels.py``, same shifts up to float rounding of the per-receiver sums);
 * rule 6, the treading-on-tarsus reflex (``rule6.py``): off exactly when ``Rule6Params.gain``
   is 0 (the presets); ``Config.rule6 = False`` compiles it out;
+* the motivation network's ``W @ o``: dense 34 × 34 per configuration, of which the presets
+  use 104 weights (at most 4 per unit); ``Config.motivation_connections`` sums only those;
 * searching and the levator reflex (``swing_reflexes.py``): off exactly when both gains are 0
   (the presets); ``Config.swing_reflexes = False`` compiles them out.
 
@@ -25,7 +27,7 @@ from __future__ import annotations
 import jax
 import numpy as np
 
-from walknet_jax import channels
+from walknet_jax import channels, motivation
 from walknet_jax.types import Config, Params
 
 
@@ -48,6 +50,14 @@ def check(params: Params, cfg: Config) -> None:
         raise ValueError(
             "Config.swing_reflexes=False but a search/levator gain != 0: it would be off"
         )
+    if cfg.motivation_connections is not None:
+        have = set(cfg.motivation_connections)
+        missing = [c for c in motivation.connections_of(params.motivation.weights) if c not in have]
+        if missing:
+            raise ValueError(
+                f"Config.motivation_connections lacks non-zero weights (target, source): "
+                f"{missing[:8]}{' …' if len(missing) > 8 else ''}"
+            )
     if cfg.rule_edges is not None:
         missing = channels.missing_edges(params.rules, cfg.rule_edges)
         if missing:
@@ -76,6 +86,8 @@ def specialize(params: Params, cfg: Config) -> Config:
     changes = {}
     if cfg.rule_edges is None:
         changes["rule_edges"] = channels.edges_for(params.rules)
+    if cfg.motivation_connections is None:
+        changes["motivation_connections"] = motivation.connections_of(params.motivation.weights)
     if cfg.rule6 is None and not np.any(np.asarray(params.rule6.gain) != 0):
         changes["rule6"] = False
     reflex = params.swing_reflex

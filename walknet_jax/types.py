@@ -304,6 +304,9 @@ class Config:
             else sorted ``(rule, sender, receiver)`` triples (``channels.py``; the state's
             ``channel`` is then (E,)). ``rollout``/``rollout_batch`` set it from the Params
             (``specialize.py``).
+        motivation_connections: ``None`` = the motivation network's ``W @ o`` dense, else
+            sorted ``(target, source)`` pairs holding every non-zero weight (set from the
+            Params by ``specialize.py``).
         rule6: rule 6 compiled in (``None``/``True``) or out (``False``, valid only with
             ``Rule6Params.gain`` 0; ``specialize.py`` sets it so for such Params).
         swing_reflexes: searching and the levator reflex compiled in (``None``/``True``) or out
@@ -321,6 +324,7 @@ class Config:
     tau_soft: float = 0.05
     terrain: tuple = ()
     rule_edges: tuple | None = None
+    motivation_connections: tuple | None = None
     rule6: bool | None = None
     swing_reflexes: bool | None = None
 
