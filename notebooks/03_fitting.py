@@ -69,7 +69,7 @@ print(
 
 # %%
 t0 = time.perf_counter()
-recovery = fit_targets.synthetic(WINDOW)
+recovery = fit_targets.synthetic_stats(WINDOW)
 starts = fit.random_starts(recovery.specs, SIZE.fit_starts, seed=0)
 result = fit.fit(recovery.loss, recovery.specs, starts, SETTINGS)
 print(f"fit: {result.steps_run} steps in {time.perf_counter() - t0:.1f} s (compile included)")
@@ -88,8 +88,10 @@ display(table.round(4))
 # %% [markdown]
 # In the full-size run (4 starts × 60 steps, 35 s) the velocity came back to within 0.1 %
 # (0.620 m/s), the swing gain and PEP shift less well (1.27 vs 1.15, 0.030 vs 0.020 m): the
-# loss sees only swing, stance, period and speed, and this short fit has not converged on
-# those two (`walknet fit --target synthetic` with 8 starts recovers all three within 5 %).
+# loss sees only swing, stance, period and speed, and the PEP shift is not identifiable from
+# them even with 8 starts (`results/fit/README.md`). Rule parameters are recovered from richer
+# data: `walknet fit --target synthetic` fits the rule-1 gain, rule-2 window start and rule-3
+# gain to foot-x and swing trajectories of short windows (`fit_recovery.py`).
 #
 # The loss of every start (lowest so far), and its wall time:
 

@@ -181,24 +181,30 @@ def test_checkpoint_resume_gives_identical_result(tmp_path):
     assert fresh.history.shape == (20, 4)  # a checkpoint of other settings is not reused
 
 
-@pytest.mark.slow
-@pytest.mark.xfail(
-    strict=True,
-    reason="with today's tuned preset (rule 2 ipsilateral 0.14 m) the PEP shift is not "
-    "identifiable from period/swing/stance/speed: the fit ends at PEP shift 0.0069 m (truth "
-    "0.02, 65 % off; velocity 0.5 %, swing gain 3.4 %) with loss 0.023, below the loss 0.53 "
-    "at the truth itself (the relaxed window is chaotic: the eagerly computed target and the "
-    "jitted loss differ); CMA-ES from the same 8 starts ends at 0.014-0.021 m, all with loss "
-    "< 0.16. Rule parameters are worse (results/fit/rule_scan: ±2 % jumps the loss by 10^2-10^3)",
-)
-def test_parameter_recovery_synthetic():
-    """≥ 3 parameters recovered within 5 % from 8 vmapped random starts."""
-    from walknet_jax import fit_targets
+def test_recovery_loss_zero_at_truth_and_informative():
+    """The recovery data are reproduced exactly at the truth by the jitted, vmapped loss the fit
+    uses, and a 5 % change of any one rule parameter raises the loss (fit_recovery)."""
+    from walknet_jax import fit_recovery
 
-    problem = fit_targets.synthetic()
+    problem = fit_recovery.recovery_problem(fit_recovery.Shots(n_shots=4))
+    truth = np.asarray(problem.truth)
+    pts = np.concatenate(
+        [truth[None], truth * (1 + 0.05 * np.eye(3)), truth * (1 - 0.05 * np.eye(3))]
+    )
+    loss = np.asarray(jax.jit(jax.vmap(problem.loss))(jnp.asarray(pts, jnp.float32)))
+    assert loss[0] < 1e-8, loss
+    assert np.all(loss[1:] > 1e-3), loss  # 4 windows; the fit uses 16
+
+
+@pytest.mark.slow
+def test_parameter_recovery_rule_parameters():
+    """Rule-1 gain, rule-2 window start and rule-3 gain recovered within 5 % by the best of 8
+    random starts (Adam + autodiff, fit_recovery: 16 relaxed 0.6 s trajectory windows)."""
+    from walknet_jax import fit_recovery
+
+    problem = fit_recovery.recovery_problem()
     init = fit.random_starts(problem.specs, 8, seed=1)
-    cfg = fit.FitConfig(steps=150, lr=0.1, es_pairs=6, patience=40)
-    res = fit.fit(problem.loss, problem.specs, init, cfg)
+    res = fit.fit(problem.loss, problem.specs, init, problem.settings)
     rel = np.abs(res.theta - np.asarray(problem.truth)) / np.abs(problem.truth)
     assert np.all(rel < 0.05), (res.theta, problem.truth, rel)
 

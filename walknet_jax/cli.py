@@ -386,8 +386,10 @@ def build_parser() -> argparse.ArgumentParser:
         help="fit parameters to synthetic, fly or stick-insect targets (DESIGN §7)",
         description="Multi-start fit (optax Adam, gradient clipping, bounded parameters, early "
         "stopping, resumable checkpoint in --out) of a relaxed, truncated Walknet rollout "
-        "(tuned preset, kinematic body) to target gait statistics, then (fly, stick) CMA-ES on "
-        "the hard controller's statistics; writes DIR/fit.json, params.json, loss.png, "
+        "(tuned preset, kinematic body) to target gait statistics (fly, stick; then CMA-ES on "
+        "the hard controller's statistics) or, for synthetic, to foot-x and swing trajectories "
+        "of 0.6 s windows simulated with known rule parameters (rule-1 gain, rule-2 window "
+        "start, rule-3 gain: parameter recovery); writes DIR/fit.json, params.json, loss.png, "
         "before_after.png.",
     )
     fit.add_argument("--target", required=True, choices=("synthetic", "fly", "stick"))
@@ -396,9 +398,10 @@ def build_parser() -> argparse.ArgumentParser:
     fit.add_argument("--starts", type=int, default=8, help="random starts, vmapped (default 8)")
     fit.add_argument(
         "--grad",
-        default="es",
+        default=None,
         choices=("es", "ad"),
-        help="gradient: 'es' smoothed estimate (default) or 'ad' autodiff (short horizons only)",
+        help="gradient: 'es' smoothed estimate or 'ad' autodiff (short horizons only); default: "
+        "'ad' for synthetic (0.6 s windows), 'es' for fly and stick",
     )
     fit.add_argument("--seed", type=int, default=0, help="seed of starts and ES perturbations")
     fit.add_argument(

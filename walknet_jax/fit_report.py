@@ -8,7 +8,8 @@ hard stage (fly, stick) also ``relaxed_params`` / ``relaxed_stats_hard`` (the re
 and the hard controller's statistics there), ``hard_stage`` (CMA-ES runs on the hard
 controller's statistics), ``hard_best_loss`` and ``hard_stage_wall_s`` (``best_loss`` stays the
 relaxed loss); ``fitted_params`` are then the hard stage's
-best. Also written:
+best. The synthetic target (``fit_recovery``) also has ``true_params`` and ``relative_error``
+(|fitted − truth| / |truth| per parameter). Also written:
 ``params.json`` (fitted values with units, bounds and Params paths), ``loss.png`` (loss vs step
 and vs wall time), ``before_after.png`` (footfall diagrams and statistics before / after) and
 the resumable checkpoint.
@@ -169,7 +170,7 @@ def run(
     *,
     steps: int = 120,
     starts: int = 8,
-    grad: str = "es",
+    grad: str | None = None,
     seed: int = 0,
     progress: bool = True,
     hard_generations: int = 40,
@@ -180,14 +181,17 @@ def run(
 
     Targets with ``problem.hard_loss`` (fly, stick) get a second, hard-controller stage
     (:func:`hard_stage`, ``hard_generations`` CMA-ES generations of ``hard_popsize`` per
-    start, ``hard_random`` extra random starts; ``hard_generations=0``: none).
+    start, ``hard_random`` extra random starts; ``hard_generations=0``: none). ``grad``: ``'es'``
+    or ``'ad'``; None: the problem's own settings (``problem.settings``: Adam + autodiff for
+    synthetic), else ``'es'``.
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     problem = fit_targets.get_problem(target)
     init = fit.random_starts(problem.specs, starts, seed=seed)
     init[0] = np.clip(problem.init, [s.lo for s in problem.specs], [s.hi for s in problem.specs])
-    cfg = fit.FitConfig(steps=steps, grad=grad, seed=seed, patience=max(steps // 3, 10))
+    cfg = problem.settings or fit.FitConfig(grad="es", patience=max(steps // 3, 10))
+    cfg = dataclasses.replace(cfg, steps=steps, seed=seed, grad=grad or cfg.grad)
 
     def show(step, vals):
         if progress:
@@ -242,6 +246,9 @@ def run(
     }
     if problem.truth is not None:
         doc["true_params"] = dict(zip([s.name for s in problem.specs], problem.truth))
+        doc["relative_error"] = {
+            s.name: abs(v - t) / abs(t) for s, v, t in zip(problem.specs, theta, problem.truth)
+        }
     doc = _clean(doc)
     (out / "fit.json").write_text(json.dumps(doc, indent=1))
     (out / "params.json").write_text(json.dumps(doc["fitted_params"], indent=1))

@@ -1,6 +1,8 @@
 """Fit problems (DESIGN §7): model statistics, losses and the three targets of ``walknet fit``.
 
-- ``synthetic``: statistics simulated with known parameters (parameter recovery);
+- ``synthetic``: rule parameters recovered from trajectories simulated with known values
+  (``fit_recovery``; :func:`synthetic_stats` is the older body-parameter problem on gait
+  statistics, kept for notebook 03);
 - ``fly``: the Spotlight clip (``fly.py``): duty, swing-onset phases, period and swing duration
   in model time (``fly.TIME_SCALE``);
 - ``stick``: stick-insect literature (``data/literature_targets.csv``): Dürr 2005 efficacy
@@ -21,7 +23,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from walknet_jax import fly, gait, gait_soft, legs, presets, relax, rollout
-from walknet_jax.fit import ParamSpec, apply_specs
+from walknet_jax.fit import FitConfig, ParamSpec, apply_specs
 from walknet_jax.struct import get_path
 from walknet_jax.types import Config, Params
 
@@ -115,6 +117,9 @@ class Problem:
         hard_loss: ``loss(theta) -> scalar`` of the **hard** controller's statistics (pure
             JAX, piecewise constant) for the gradient-free hard stage after the relaxed fit
             (``fit_report.hard_stage``); None: no hard stage.
+        settings: the problem's own optimiser settings for ``walknet fit`` (gradient, learning
+            rates, patience; steps and seed still come from the command line); None: the
+            command line's.
     """
 
     name: str
@@ -126,6 +131,7 @@ class Problem:
     velocities: tuple[float, ...] | None = None
     truth: tuple[float, ...] | None = None
     hard_loss: Callable | None = None
+    settings: FitConfig | None = None
 
     @property
     def init(self) -> np.ndarray:
@@ -146,11 +152,13 @@ SYNTHETIC_TRUTH = (0.62, 1.15, 0.02)
 SYNTHETIC_SCALES = {"swing_s": 0.005, "stance_s": 0.01, "period_s": 0.01, "speed_mps": 0.005}
 
 
-def synthetic(win: Window = Window(), truth=SYNTHETIC_TRUTH) -> Problem:
-    """Recovery problem: targets simulated (same window) at ``truth`` from the tuned preset.
+def synthetic_stats(win: Window = Window(), truth=SYNTHETIC_TRUTH) -> Problem:
+    """Body-parameter recovery from gait statistics simulated (same window) at ``truth``.
 
-    Free: velocity, swing gain and a PEP shift — body parameters, not rule parameters: rule
-    parameters change the relaxed gait discontinuously (``results/fit/README.md``).
+    Free: velocity, swing gain and a PEP shift. Not met within 5 %: the PEP shift is not
+    identifiable from these statistics (``results/fit/README.md``); notebook 03's quick demo.
+    ``walknet fit --target synthetic`` recovers rule parameters from trajectories instead
+    (``fit_recovery.recovery_problem``).
     """
     base = presets.get_preset("tuned", 0.7)
     stats = lambda th: model_stats(apply_specs(base, SYNTHETIC_SPECS, th), win)
@@ -274,10 +282,14 @@ def stick_problem(win: Window = Window(warmup=4.0, window=10.0)) -> Problem:
 
 
 def get_problem(name: str, win: Window | None = None) -> Problem:
-    """``'synthetic'``, ``'fly'`` or ``'stick'``."""
-    makers = {"synthetic": synthetic, "fly": fly_problem, "stick": stick_problem}
+    """``'synthetic'`` (``fit_recovery``; ``win`` is ignored), ``'fly'`` or ``'stick'``."""
+    from walknet_jax import fit_recovery  # imports this module
+
+    if name == "synthetic":
+        return fit_recovery.recovery_problem()
+    makers = {"fly": fly_problem, "stick": stick_problem}
     if name not in makers:
-        raise ValueError(f"unknown fit target {name!r}; targets are {', '.join(makers)}")
+        raise ValueError(f"unknown fit target {name!r}; targets are synthetic, fly, stick")
     return makers[name]() if win is None else makers[name](win)
 
 
