@@ -18,15 +18,18 @@ observes the same simulation more richly and over horizons where it stays smooth
   delays the anterior leg's lift-off), the start of rule 2's window after the sender's
   touchdown (s), rule-3 gain (the sender's stance position triggers the receiver's lift-off).
 
-The relaxation temperature matters: at ``tau_soft`` = 0.1–0.6 a 1-D scan of this loss still has
-steps of 1–40 at ±1–2 % (a swing that starts or does not: the swing/stance units are bistable
-and rules 2 and 3 act as short pulses), and Adam with autodiff gradients stalls on them; at
-``tau_soft`` = 1.0 every scanned parameter has a single smooth basin around the truth
-(``results/fit/rule_scan/trajectory_scan.txt``). At τ = 1.0 the relaxed controller still walks
-like the hard one in period, swing, duty and speed (0.5 m/s: 0.93 / 0.24 s / 0.73 / 0.467 m/s
-vs hard 0.94 / 0.25 s / 0.74 / 0.464 m/s; the swing indicator is between 0.1 and 0.9 in 3 % of
-the steps) but its ipsilateral phases differ (L2 0.69 vs 0.44): the recovered parameters are
-those of the relaxed model that made the data, which is what a recovery test checks.
+The relaxation temperature matters (``results/fit/rule_scan/trajectory_scan.txt``): at
+``tau_soft`` = 0.3 and 0.6 a 1-D scan of this loss around the truth has steps of order 1–10
+within ±1 % (rule-1 gain −1 % at τ 0.3: 0 → 0.98; rule-2 window start −1 % at τ 0.6: 0 → 11.1)
+— a swing starts or does not (the swing/stance units are bistable and rules 2 and 3 act as
+short pulses) — and Adam with autodiff gradients stalls on them; at ``tau_soft`` = 1.0 the
+loss rises monotonically from 0 on both sides of the truth for all six rule parameters
+scanned (at the scan's offsets within ±20 %; steep, 0.9 → 7.7, for the rule-2 window start
+between +2 and +5 %), and Adam finds the truth from about half of the random starts. At τ = 1.0 the relaxed controller still walks like the hard one in
+period, swing, duty and speed (0.5 m/s: 0.92 s / 0.24 s / 0.74 / 0.467 m/s vs hard 0.94 s /
+0.25 s / 0.74 / 0.464 m/s; the swing indicator is between 0.1 and 0.9 in 3 % of the steps),
+but its ipsilateral phases differ (L2 0.68 vs 0.44): the recovered parameters are those of the
+relaxed model that made the data, which is what a recovery test checks.
 """
 
 from __future__ import annotations

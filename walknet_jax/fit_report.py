@@ -136,6 +136,19 @@ def plot(result: fit.FitResult, problem, before, after, stats, path: Path, hard=
     for a, rec, lab in ((ax[0], rb[-1], "before"), (ax[1], ra[-1], "after")):
         t0 = 5.0
         plots.footfall_diagram(rec, 0.01, t_start=t0, t_end=t0 + 5.0, ax=a, title=lab)
+    if problem.truth is not None:  # recovery: the parameters themselves, relative to the truth
+        names, truth = [s.name for s in problem.specs], np.asarray(problem.truth)
+        x = np.arange(len(names))
+        ax[2].axhline(1.0, color="k", lw=1, label="truth")
+        ax[2].bar(x - 0.2, np.asarray(problem.init) / truth, 0.4, label="before (preset)")
+        ax[2].bar(x + 0.2, np.asarray(result.theta) / truth, 0.4, label="fitted")
+        ax[2].set_xticks(x, names, fontsize=8)
+        ax[2].set(ylabel="value / truth", title="recovered parameters")
+        ax[2].legend(fontsize=8)
+        fig.tight_layout()
+        fig.savefig(path / "before_after.png", dpi=110)
+        plt.close(fig)
+        return
     keys = [k for k in SHOWN if k in problem.targets]
     if problem.name == "stick":
         keys = list(fit_targets.DUERR_RANGES) + ["stance_slope", "swing_cv"]
