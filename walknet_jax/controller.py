@@ -17,6 +17,7 @@ scripted sensor streams.
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -40,8 +41,11 @@ _RULE4_ROW = (np.asarray(T.RULE_NAMES) == "rule4")[:, None, None]
 _MIDDLE_LEG_ROW = (np.asarray(T.RULE_NAMES) == "middle_leg")[:, None, None]
 
 
-def init_controller(params: Params, cfg: Config) -> ControllerState:
+def init_controller(params: Params, cfg: Config, key: jax.Array | None = None) -> ControllerState:
     """Controller state of a walking hexapod with every leg in stance at its start posture.
+
+    ``key`` (a raw (2,) uint32 PRNG key; default ``jax.random.PRNGKey(0)``) seeds the PEP
+    jitter (``RuleParams.pep_jitter``; unused while it is 0).
 
     A negative velocity command starts it walking backward: backward and target_bw units on,
     the backward rules' channels open and the swing targets at the bw AEPs.
@@ -69,6 +73,8 @@ def init_controller(params: Params, cfg: Config) -> ControllerState:
         lift_state=jnp.zeros((6, 2)),
         swing_reflex=reflexes.init_state(),
         rule6=rule6.init_state(params.rule6, present),
+        noise_key=jax.random.PRNGKey(0) if key is None else key,
+        pep_offset=jnp.zeros(6),
     )
 
 
@@ -156,7 +162,8 @@ def walknet_step(
 
     # 3. Sensors into the swing/stance units: PEP threshold (last step's shifts, one-step lag)
     #    and ground contact, ignored during the minimum swing time (phasic swing starter).
-    threshold = pep.pep_threshold(pep_x, state.aep_target, state.pep_shift, direction, params.rules)
+    shift = state.pep_shift + state.pep_offset  # rules + step-to-step jitter (pep.py)
+    threshold = pep.pep_threshold(pep_x, state.aep_target, shift, direction, params.rules)
     beyond_pep = pep.pep_sensor(foot_x, threshold, direction, cfg)
     starter = state.swinging * gates.above(mp.min_swing_time - state.time_in_state, cfg, 0.1)
     touchdown = sensors.contact * (1.0 - starter)
@@ -189,6 +196,11 @@ def walknet_step(
         swinging = (o_swing > o_stance).astype(jnp.float32) * params.leg_mask
     changed = jnp.abs(swinging - state.swinging) > 0.5
     time_in_state = jnp.where(changed, 0.0, state.time_in_state + dt)
+    noise_key, pep_offset = state.noise_key, state.pep_offset
+    if cfg.pep_jitter is not False:  # step-to-step variability (pep.py; 0 in the presets)
+        noise_key, pep_offset = pep.jitter(
+            noise_key, pep_offset, params.rules.pep_jitter, state.swinging, swinging
+        )
 
     # 5. Coordination channels (seed Sect. 3.3) and rules (Sect. 3.2): dense (N_RULES, 6, 6),
     #    or only the edges of Config.rule_edges (channels.py; same shifts, fewer units).
@@ -279,6 +291,8 @@ def walknet_step(
         lift_state=lift_state,
         swing_reflex=reflex,
         rule6=r6_state,
+        noise_key=noise_key,
+        pep_offset=pep_offset,
     )
     commands = Commands(
         joint_velocities=joint_velocities,
@@ -295,4 +309,5 @@ def pep_threshold_of(params: Params, state: ControllerState) -> jnp.ndarray:
     o = motivation.outputs(state.activation)
     direction = jnp.where(o[T.FORWARD] >= o[T.BACKWARD], 1.0, -1.0)
     _, pep_x = target_net.memories(leg_o[T.TARGET_FW], leg_o[T.TARGET_BW], params.swing)
-    return pep.pep_threshold(pep_x, state.aep_target, state.pep_shift, direction, params.rules)
+    shift = state.pep_shift + state.pep_offset
+    return pep.pep_threshold(pep_x, state.aep_target, shift, direction, params.rules)

@@ -5,10 +5,18 @@ seed's simplification on even ground), where ``d = +1`` walking forward and ``�
 that a shift > 0 always means an earlier lift-off. It is clipped so that a step keeps the
 minimum length ``pep_min_length`` and does not run more than ``pep_max_backshift`` behind the
 default PEP (the leg's workspace).
+
+Step-to-step variability (``RuleParams.pep_jitter``): insects do not repeat a step exactly, and
+their coupling rules are obeyed in most but not all steps (Dürr 2005: rule 1 ipsilaterally in
+84–95 %). Here each leg's threshold carries a random offset ``σ·z`` (z standard normal), drawn
+anew when the leg touches down and held through its stance, so that the lift-off position
+scatters from step to step; it is added to the rule shifts before the clip. σ = 0 (every
+preset) is the deterministic Walknet.
 """
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 
 from walknet_jax import gates, legs
@@ -39,6 +47,31 @@ def pep_threshold(
     u_max = direction * aep_x - rules.pep_min_length
     u_min = direction * pep_x - rules.pep_max_backshift
     return direction * jnp.clip(u_pep, u_min, jnp.maximum(u_max, u_min))
+
+
+def jitter(
+    key: jnp.ndarray,
+    offset: jnp.ndarray,
+    sigma: jnp.ndarray,
+    was_swinging: jnp.ndarray,
+    swinging: jnp.ndarray,
+) -> tuple[jnp.ndarray, jnp.ndarray]:
+    """Advance the PEP jitter by one control step.
+
+    Args:
+        key: (2,) uint32 PRNG key of this hexapod's jitter stream.
+        offset: (6,) current offsets, m.
+        sigma: () standard deviation, m.
+        was_swinging, swinging: (6,) swing state of the previous and of this step (0..1; soft
+            values blend the old and the new offset).
+
+    Returns:
+        (next key, (6,) offsets: a fresh ``σ·z`` for every leg that touched down this step).
+    """
+    key, draw = jax.random.split(key)
+    touchdown = jnp.clip(was_swinging - swinging, 0.0, 1.0)
+    fresh = sigma * jax.random.normal(draw, (6,), dtype=jnp.float32)
+    return key, offset + touchdown * (fresh - offset)
 
 
 def pep_sensor(

@@ -66,6 +66,7 @@ def _rules_seed2013() -> dict:
         middle_threshold=np.array([0.5, 0.35]),
         pep_min_length=np.array(0.05),
         pep_max_backshift=np.array(0.12),
+        pep_jitter=np.array(0.0),
         channel_inhibition=np.zeros(len(T.RULE_NAMES)),
     )
 

@@ -97,7 +97,12 @@ def sample(params: Params, cfg: Config, body, carry) -> Record:
 def initial_state(params: Params, cfg: Config, key: jax.Array):
     """(controller state, body state) at t = 0."""
     body = get_body(cfg.body)
-    return controller.init_controller(params, cfg), body.init(params, cfg, key)
+    noise_key = None
+    if key is not None:  # the jitter's own stream (raw uint32 key data in the scan carry)
+        noise_key = jax.random.fold_in(key, 1)
+        if jnp.issubdtype(noise_key.dtype, jax.dtypes.prng_key):
+            noise_key = jax.random.key_data(noise_key)
+    return controller.init_controller(params, cfg, noise_key), body.init(params, cfg, key)
 
 
 def simulate(

@@ -10,7 +10,9 @@ Three parts of the controller cost every step whether or not they can act:
 * the motivation network's ``W @ o``: dense 34 × 34 per configuration, of which the presets
   use 104 weights (at most 4 per unit); ``Config.motivation_connections`` sums only those;
 * searching and the levator reflex (``swing_reflexes.py``): off exactly when both gains are 0
-  (the presets); ``Config.swing_reflexes = False`` compiles them out.
+  (the presets); ``Config.swing_reflexes = False`` compiles them out;
+* the step-to-step PEP jitter (``pep.jitter``, a PRNG draw every step): off exactly when
+  ``RuleParams.pep_jitter`` is 0 (the presets); ``Config.pep_jitter = False`` compiles it out.
 
 The Config defaults (``None``) keep everything in: the dense channels, rule 6 and the reflexes
 are traced and switched by their Params, so a function that traces Params (a fit, a gradient, a
@@ -50,6 +52,10 @@ def check(params: Params, cfg: Config) -> None:
         raise ValueError(
             "Config.swing_reflexes=False but a search/levator gain != 0: it would be off"
         )
+    if cfg.pep_jitter is False and np.any(np.asarray(params.rules.pep_jitter) != 0):
+        raise ValueError(
+            "Config.pep_jitter=False but Params.rules.pep_jitter != 0: it would be off"
+        )
     if cfg.motivation_connections is not None:
         have = set(cfg.motivation_connections)
         missing = [c for c in motivation.connections_of(params.motivation.weights) if c not in have]
@@ -78,7 +84,8 @@ def specialize(params: Params, cfg: Config) -> Config:
         cfg: static configuration.
 
     Returns:
-        Config with ``rule_edges`` (sorted triples), ``rule6`` and ``swing_reflexes`` set.
+        Config with ``rule_edges`` (sorted triples), ``rule6``, ``swing_reflexes`` and
+        ``pep_jitter`` set.
     """
     if not _concrete(params):
         return cfg
@@ -94,4 +101,6 @@ def specialize(params: Params, cfg: Config) -> Config:
     gains = np.concatenate([np.ravel(reflex.search_gain), np.ravel(reflex.levator_gain)])
     if cfg.swing_reflexes is None and not np.any(gains != 0):
         changes["swing_reflexes"] = False
+    if cfg.pep_jitter is None and not np.any(np.asarray(params.rules.pep_jitter) != 0):
+        changes["pep_jitter"] = False
     return cfg.replace(**changes)

@@ -101,6 +101,9 @@ class RuleParams(PyTreeNode):
             contralateral rule-3 threshold).
         pep_min_length: () PEP threshold ≤ AEP − this (minimum step), m.
         pep_max_backshift: () PEP threshold ≥ PEP − this (workspace limit), m.
+        pep_jitter: () step-to-step variability: standard deviation of a random offset of each
+            leg's PEP threshold, drawn anew at each of its stance onsets (``pep.py``), m;
+            0 = deterministic.
         channel_inhibition: (N_RULES,) external inhibitory input to each rule's coordination-
             channel units (seed Sect. 3.3: channels "can be modulated (e.g., during curve
             walking)"; ≥ 1 silences the rule through its units, e.g. rule 4 in curves), 0 = none.
@@ -134,6 +137,7 @@ class RuleParams(PyTreeNode):
     middle_threshold: Array
     pep_min_length: Array
     pep_max_backshift: Array
+    pep_jitter: Array
     channel_inhibition: Array
 
 
@@ -311,6 +315,9 @@ class Config:
             ``Rule6Params.gain`` 0; ``specialize.py`` sets it so for such Params).
         swing_reflexes: searching and the levator reflex compiled in (``None``/``True``) or out
             (``False``, valid only with both gains 0; set so by ``specialize.py``).
+        pep_jitter: the step-to-step PEP jitter (``RuleParams.pep_jitter``) compiled in
+            (``None``/``True``) or out (``False``, valid only with ``pep_jitter`` 0; set so by
+            ``specialize.py``).
     """
 
     body: Literal["kinematic", "mjx"] = "kinematic"
@@ -327,6 +334,7 @@ class Config:
     motivation_connections: tuple | None = None
     rule6: bool | None = None
     swing_reflexes: bool | None = None
+    pep_jitter: bool | None = None
 
     def __post_init__(self) -> None:
         if self.body not in ("kinematic", "mjx"):
@@ -445,6 +453,8 @@ class ControllerState(PyTreeNode):
         lift_state: (6, 2) Swing-net 2/3 filter states.
         swing_reflex: levator-reflex state.
         rule6: treading-on-tarsus reflex state.
+        noise_key: (2,) uint32 PRNG key of the PEP jitter (``pep.jitter``), advanced each step.
+        pep_offset: (6,) current random PEP offset of each leg, m (0 without jitter).
     """
 
     activation: Array
@@ -456,6 +466,8 @@ class ControllerState(PyTreeNode):
     lift_state: Array
     swing_reflex: SwingReflexState
     rule6: Rule6State
+    noise_key: Array
+    pep_offset: Array
 
 
 def as_array_tree(tree):
