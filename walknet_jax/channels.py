@@ -21,6 +21,7 @@ import functools
 import itertools
 from typing import NamedTuple
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -41,6 +42,8 @@ EDGE_TABLES = (
     (),
     ("middle_shift", "middle_trigger_shift"),
 )
+#: Precision of the per-receiver sums (one-hot products): float32 on every backend.
+_EXACT = jax.lax.Precision.HIGHEST
 #: Every (rule, sender, receiver): the dense channel set.
 ALL_EDGES = tuple((r, s, k) for r in range(T.N_RULES) for s in range(6) for k in range(6))
 
@@ -234,7 +237,9 @@ def coactivation(tables: dict, direction) -> jnp.ndarray:
 
 def pep_shift(edge_shifts: jnp.ndarray, gated: jnp.ndarray, edges: tuple) -> jnp.ndarray:
     """(6,) total PEP shift of each receiver: Σ over its edges of shift · gated channel, m."""
-    return (edge_shifts * gated) @ topology(edges).receiver_sum
+    # HIGHEST: a full float32 sum on GPUs too (their default f32 matmul may round to TF32).
+    contributions = edge_shifts * gated
+    return jnp.dot(contributions, topology(edges).receiver_sum, precision=_EXACT)
 
 
 def rule4_target(foot_x, aep_x, pep_x, gated, tables, rules, direction, edges: tuple):
@@ -244,6 +249,7 @@ def rule4_target(foot_x, aep_x, pep_x, gated, tables, rules, direction, edges: t
     fw, bw = tables["r4_weight"]
     weight = jnp.where(direction > 0, fw, bw)
     mid = 0.5 * (aep_x + pep_x)
-    offset = ((foot_x - mid)[topo.sender[sl]] * (weight * gated[sl])) @ topo.r4_sum
+    terms = (foot_x - mid)[topo.sender[sl]] * (weight * gated[sl])
+    offset = jnp.dot(terms, topo.r4_sum, precision=_EXACT)
     limit = rules.r4_max_offset
     return aep_x + jnp.clip(offset, -limit, limit)

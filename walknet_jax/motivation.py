@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import functools
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -125,7 +126,8 @@ def update(
         source, _ = _sources(connections, activation.shape[-1])
         recurrent = jnp.sum(w * o[source], axis=0)
     else:
-        recurrent = weights @ o
+        # HIGHEST: a float32 product on GPUs too (their default f32 matmul may round to TF32).
+        recurrent = jnp.dot(weights, o, precision=jax.lax.Precision.HIGHEST)
     drive = bias + recurrent + external_input
     rate = jnp.minimum(dt / tau, 1.0)
     return activation + rate * (drive - activation)

@@ -109,7 +109,8 @@ def load_signal(rel_load: jnp.ndarray, rules: RuleParams) -> jnp.ndarray:
     to the local signal recorded by the leg".)
     """
     passed = jnp.maximum(rel_load - rules.r5_threshold, 0.0)
-    return rel_load + passed @ rules.r5_coactivation
+    # HIGHEST: a float32 product on GPUs too (their default f32 matmul may round to TF32).
+    return rel_load + jnp.dot(passed, rules.r5_coactivation, precision=jax.lax.Precision.HIGHEST)
 
 
 def middle_leg_missing(leg_mask: jnp.ndarray) -> jnp.ndarray:

@@ -10,6 +10,7 @@ default AEP), limited to ``± r4_max_offset``. Front legs keep their default AEP
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 
 from walknet_jax.types import RuleParams, SwingParams
@@ -46,6 +47,7 @@ def rule4_target(
         (6,) target x: default AEP + Σ_s w[s,k]·(x_s − mid_s), clipped.
     """
     mid = 0.5 * (aep_x + pep_x)
-    offset = (foot_x - mid) @ (rules.r4_weight * channel)
+    # HIGHEST: a float32 product on GPUs too (their default f32 matmul may round to TF32).
+    offset = jnp.dot(foot_x - mid, rules.r4_weight * channel, precision=jax.lax.Precision.HIGHEST)
     limit = rules.r4_max_offset
     return aep_x + jnp.clip(offset, -limit, limit)
