@@ -241,3 +241,22 @@ def test_fly_fit_hard_controller_meets_clip():
     lo = np.array([s.lo for s in problem.specs])
     hi = np.array([s.hi for s in problem.specs])
     assert np.all((res.theta >= lo) & (res.theta <= hi))
+
+
+@pytest.mark.slow
+def test_stick_fit_hard_controller_in_duerr_ranges():
+    """CMA-ES on the hard, noisy controller's stick statistics (8 noise seeds × 30 s per
+    velocity), from the problem's start (``tuned`` with a 2 cm PEP jitter): on 10 noise seeds
+    the fit never saw (60 s each) every Dürr-2005 efficacy group lies inside its range."""
+    from walknet_jax import fit_cma, fit_targets
+
+    problem = fit_targets.stick_problem()
+    names = [s.name for s in problem.specs]
+    start = np.asarray(problem.init)
+    assert start[names.index("pep_jitter")] == pytest.approx(fit_targets.STICK_START_JITTER)
+    cfg = fit_cma.CMAConfig(generations=30, popsize=16, sigma0=0.5)
+    res = fit_cma.cmaes(problem.hard_loss, problem.specs, start, cfg)
+    held = fit_targets.stick_heldout(problem, res.theta)
+    for k, (lo, hi) in fit_targets.DUERR_RANGES.items():
+        assert lo <= held[k] <= hi, (k, held[k], (lo, hi), res.theta)
+    assert res.theta[names.index("pep_jitter")] > 0.01  # the fit needs the variability

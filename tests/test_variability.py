@@ -85,12 +85,12 @@ def test_jitter_lets_rule_1_fail_sometimes_as_in_insects():
     # Dürr-2005 efficacy of rule 1 on ipsilateral pairs (fit_targets.duerr_groups): exactly 1
     # for the deterministic walker (the anterior leg never lifts while its posterior neighbour
     # swings), below 1 with jitter (insects: 0.84-0.95); contralaterally as well (0.29-0.65).
-    base = presets.get_preset("tuned")
-    theta = jnp.asarray([float(base.rules.gain[0]), float(base.rules.gain[1]),
-                         float(base.rules.gain[2]), float(base.rules.r3_contra_linear[0])])  # fmt: skip
-    stats = jax.jit(lambda b: fit_targets.stick_hard_stats(theta, b, duration=30.0))
-    det = stats(base)
-    noisy = stats(_with_jitter(base, 0.05))
+    problem = fit_targets.stick_problem()
+    jitter = [s.name for s in problem.specs].index("pep_jitter")
+    theta = jnp.asarray(problem.init, jnp.float32).at[jitter].set(0.0)  # tuned, deterministic
+    stats = jax.jit(lambda th: fit_targets.stick_hard_stats(th, problem.base, keys=(0,)))
+    det = stats(theta)
+    noisy = stats(theta.at[jitter].set(0.05))
     assert float(det["eff_rule1_ipsi"]) == pytest.approx(1.0, abs=1e-6)
     assert float(det["eff_rule1_contra"]) == pytest.approx(1.0, abs=1e-6)
     assert float(noisy["eff_rule1_ipsi"]) < 0.99

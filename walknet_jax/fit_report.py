@@ -99,8 +99,15 @@ def hard_stage(
                 "evaluations": r.evaluations,
             }
         )
-    best = min(runs, key=lambda r: r["loss"])
+    if problem.validation_loss is not None:  # noisy model: select on unseen noise seeds
+        validate = jax.jit(jax.vmap(problem.validation_loss))
+        scores = validate(jnp.asarray(np.stack([r["theta"] for r in runs]), jnp.float32))
+        for r, v in zip(runs, np.asarray(scores)):
+            r["validation_loss"] = float(v)
+    key = "validation_loss" if problem.validation_loss is not None else "loss"
+    best = min(runs, key=lambda r: r[key])
     info = {"method": "CMA-ES on hard gait statistics", "settings": dataclasses.asdict(cfg)}
+    info["selected_on"] = key
     info["settings"].pop("seed")
     return np.asarray(best["theta"]), info | {"runs": runs, "best_start": best["start"]}
 
@@ -257,6 +264,16 @@ def run(
         "hard_stage_wall_s": sum(r["history_wall_s"][-1] for r in hard["runs"]) if hard else 0.0,
         "settings": dataclasses.asdict(cfg) | {"starts": starts},
     }
+    if problem.name == "stick":  # noisy model: the check on noise seeds the fit never saw
+        doc["fitted_stats_heldout"] = fit_targets.stick_heldout(problem, theta)
+        doc["heldout"] = {
+            "keys": list(fit_targets.STICK_HELDOUT_KEYS),
+            "duration_s": 60.0,
+            "in_duerr_range": {
+                k: lo <= doc["fitted_stats_heldout"][k] <= hi
+                for k, (lo, hi) in fit_targets.DUERR_RANGES.items()
+            },
+        }
     if problem.truth is not None:
         doc["true_params"] = dict(zip([s.name for s in problem.specs], problem.truth))
         doc["relative_error"] = {

@@ -120,6 +120,9 @@ class Problem:
         settings: the problem's own optimiser settings for ``walknet fit`` (gradient, learning
             rates, patience; steps and seed still come from the command line); None: the
             command line's.
+        validation_loss: ``loss(theta)`` on data the hard stage does not optimise (noisy
+            models: other noise seeds); the hard stage then keeps the run whose end point
+            scores best here instead of on ``hard_loss``. None: select on ``hard_loss``.
     """
 
     name: str
@@ -132,6 +135,7 @@ class Problem:
     truth: tuple[float, ...] | None = None
     hard_loss: Callable | None = None
     settings: FitConfig | None = None
+    validation_loss: Callable | None = None
 
     @property
     def init(self) -> np.ndarray:
@@ -139,7 +143,8 @@ class Problem:
         out = []
         for s in self.specs:
             v = np.asarray(get_path(self.base, s.path))
-            out.append({"scale": 1.0, "shift": 0.0}.get(s.mode, v.flat[s.index or 0]))
+            first = np.asarray(v if s.index is None else v[s.index]).flat[0]  # 'set'
+            out.append({"scale": 1.0, "shift": 0.0}.get(s.mode, first))
         return np.asarray(out, float)
 
 
@@ -201,13 +206,27 @@ def fly_problem(win: Window = Window()) -> Problem:
     )
 
 
+#: The contralateral (sender, receiver) pairs as an index into a (6, 6) table.
+CONTRA_PAIRS = tuple(tuple(int(i) for i in ix) for ix in np.nonzero(legs.CONTRA))
 STICK_SPECS = (
     ParamSpec("rule1_gain", "rules.gain", 0.2, 2.0, "1", "set", 0),
     ParamSpec("rule2_gain", "rules.gain", 0.2, 2.0, "1", "set", 1),
     ParamSpec("rule3_gain", "rules.gain", 0.2, 2.0, "1", "set", 2),
     ParamSpec("r3_contra_c0", "rules.r3_contra_linear", 0.2, 0.8, "1", "set", 0),
+    # Step-to-step variability (pep.jitter): a deterministic walker obeys rule 1 in every step.
+    ParamSpec("pep_jitter", "rules.pep_jitter", 0.0, 0.08, "m"),
+    ParamSpec("r2_contra_shift", "rules.r2_shift", 0.0, 0.04, "m", "set", CONTRA_PAIRS),
 )
 STICK_VELOCITIES = (0.2, 0.35, 0.5)
+#: Noise seeds of the hard stick loss (averaged) and of the held-out check of a fit.
+STICK_KEYS = tuple(range(8))
+STICK_VALIDATION_KEYS = tuple(range(200, 208))
+STICK_HELDOUT_KEYS = tuple(range(100, 110))
+#: The stick fit starts from ``tuned`` with this much PEP jitter (m): a variable walker.
+STICK_START_JITTER = 0.02
+#: The loss aims at the inner part of each Dürr range (this fraction of its width cut off at
+#: both ends), so that the sampling noise of finite noisy runs keeps a fit inside the range.
+STICK_RANGE_MARGIN = 0.25
 
 
 def stick_stats(theta, base: Params, win: Window, velocities=STICK_VELOCITIES) -> dict:
@@ -230,40 +249,58 @@ def stick_stats(theta, base: Params, win: Window, velocities=STICK_VELOCITIES) -
     return out
 
 
-def stick_loss(stats: dict) -> jax.Array:
-    """Hinge distance to the Dürr ranges (scale 0.05) + slope −1 (scale 0.1) + swing CV (0.05)."""
+def stick_loss(stats: dict, margin: float = STICK_RANGE_MARGIN) -> jax.Array:
+    """Hinge distance to the Dürr ranges narrowed by ``margin`` of their width at both ends
+    (scale 0.05) + slope −1 (scale 0.1) + swing CV (0.05)."""
     total = ((stats["stance_slope"] + 1.0) / 0.1) ** 2 + (stats["swing_cv"] / 0.05) ** 2
     for k, (lo, hi) in DUERR_RANGES.items():
+        lo, hi = lo + margin * (hi - lo), hi - margin * (hi - lo)
         total = total + ((jax.nn.relu(lo - stats[k]) + jax.nn.relu(stats[k] - hi)) / 0.05) ** 2
     return total
 
 
 def stick_hard_stats(
-    theta, base: Params, velocities=STICK_VELOCITIES, duration: float = 20.0, transient: float = 5.0
+    theta,
+    base: Params,
+    velocities=STICK_VELOCITIES,
+    duration: float = 30.0,
+    transient: float = 5.0,
+    keys=STICK_KEYS,
 ) -> dict:
     """:func:`stick_stats` of the **hard** controller (pure JAX; for ``fit_cma``): per velocity
-    :func:`hard_window_stats` and the Dürr groups of the hard record after ``transient``."""
+    and noise seed (``keys``: the PEP jitter's draws, one vmapped batch) the soft summary and
+    the Dürr groups of the hard record after ``transient``, averaged over the seeds."""
     cfg = Config(duration=duration)
     t0 = round(transient / cfg.ctrl_dt)
-    per = []
-    for v in velocities:
-        p = apply_specs(base.replace(velocity=jnp.float32(v)), STICK_SPECS, theta)
-        sw = rollout.simulate(p, cfg, jax.random.key(0))[1].swinging[t0:]
-        st = gait_soft.soft_summary(sw, cfg.ctrl_dt)
-        per.append(st | duerr_groups(sw, cfg.ctrl_dt))
-    out = {k: jnp.mean(jnp.stack([p[k] for p in per])) for k in DUERR_RANGES}
-    swing = jnp.stack([p["swing_s"] for p in per])
-    stance = jnp.stack([p["stance_s"] for p in per])
-    lv = jnp.log(jnp.asarray(velocities))
-    lv = lv - lv.mean()
+
+    def one(v, k):
+        p = apply_specs(base.replace(velocity=v), STICK_SPECS, theta)
+        sw = rollout.simulate(p, cfg, jax.random.key(k))[1].swinging[t0:]
+        return gait_soft.soft_summary(sw, cfg.ctrl_dt) | duerr_groups(sw, cfg.ctrl_dt)
+
+    vs = jnp.asarray(velocities, jnp.float32)
+    per = jax.vmap(lambda v: jax.vmap(lambda k: one(v, k))(jnp.asarray(keys)))(vs)  # (V, K)
+    out = {k: jnp.mean(per[k]) for k in DUERR_RANGES}
+    swing, stance = jnp.mean(per["swing_s"], axis=1), jnp.mean(per["stance_s"], axis=1)
+    lv = jnp.log(vs) - jnp.mean(jnp.log(vs))
     out["stance_slope"] = jnp.sum(lv * (jnp.log(stance) - jnp.log(stance).mean())) / jnp.sum(lv**2)
     out["swing_cv"] = jnp.std(swing) / jnp.mean(swing)
     return out
 
 
+def stick_heldout(problem: Problem, theta, duration: float = 60.0) -> dict:
+    """The hard stick statistics at ``theta`` on noise seeds the fit never saw
+    (``STICK_HELDOUT_KEYS``, ``duration`` s each), as floats: the check of a fit."""
+    theta = jnp.asarray(theta, jnp.float32)
+    fn = jax.jit(lambda th: stick_hard_stats(th, problem.base, duration=duration,
+                                             keys=STICK_HELDOUT_KEYS))  # fmt: skip
+    return {k: float(v) for k, v in fn(theta).items()}
+
+
 def stick_problem(win: Window = Window(warmup=4.0, window=10.0)) -> Problem:
     """Stick insect: Dürr 2005 ranges, swing ≈ constant, stance ∝ 1/v (slope −1 in log–log)."""
     base = presets.get_preset("tuned")
+    base = base.replace(rules=base.rules.replace(pep_jitter=jnp.float32(STICK_START_JITTER)))
     stats = lambda th: stick_stats(th, base, win)
     targets = {k: list(r) for k, r in DUERR_RANGES.items()} | {
         "stance_slope": -1.0,
@@ -278,6 +315,9 @@ def stick_problem(win: Window = Window(warmup=4.0, window=10.0)) -> Problem:
         targets=targets,
         velocities=STICK_VELOCITIES,
         hard_loss=lambda th: stick_loss(stick_hard_stats(th, base)),
+        validation_loss=lambda th: stick_loss(
+            stick_hard_stats(th, base, keys=STICK_VALIDATION_KEYS)
+        ),
     )
 
 
