@@ -242,7 +242,7 @@ def walknet_step(
     aep_target = jnp.where(swinging > 0.5, state.aep_target, new_target)
     # 6. Swing-net and Stance-net, gated by their motivation units and summed.
     lift_state = swing_net.lift_filters(state.lift_state, o_swing, params.swing, dt)
-    swing_x, swing_direction, extra_depth = aep_target, direction, 0.0
+    swing_x, extra_depth = aep_target, 0.0
     r6_state = state.rule6
     if cfg.rule6 is not False:
         # Rule 6 (treading-on-tarsus, seed Sect. 4.2): at the end of a swing on the anterior
@@ -257,10 +257,9 @@ def walknet_step(
         )  # fmt: skip
         lift_state = rule6.fresh_lift(lift_state, r6_trigger, params.rule6)  # TOT step lifts
         swing_x = rule6.swing_target(r6_state, aep_target)
-        swing_direction = rule6.swing_direction(r6_state, direction)
     if cfg.swing_reflexes is not False:
         # Searching and the levator reflex move the swing target (seed Sect. 3.1, 4.2); when
-        # on they replace the rule-6 target and direction. One Swing-net call on the selected
+        # on they replace the rule-6 target. One Swing-net call on the selected
         # inputs (the same as selecting between two calls, at half the cost).
         reflex, reflex_x, reflex_depth = reflexes.swing_target(
             params.swing_reflex, reflex, swinging, time_in_state, foot_x, aep_target,
@@ -268,10 +267,9 @@ def walknet_step(
         )  # fmt: skip
         reflexing = (params.swing_reflex.search_gain + params.swing_reflex.levator_gain) > 0
         swing_x = jnp.where(reflexing, reflex_x, swing_x)
-        swing_direction = jnp.where(reflexing, direction, swing_direction)
         extra_depth = jnp.where(reflexing, reflex_depth, 0.0)
     qdot_swing = swing_net.swing_velocities(
-        sensors.joint_angles, swing_x, o_swing, lift_state, swing_direction, params.swing,
+        sensors.joint_angles, swing_x, o_swing, lift_state, params.swing,
         params.stance.body_height, cfg, extra_depth=extra_depth,
     )  # fmt: skip
     n_stance = jnp.sum((1.0 - swinging) * params.leg_mask)

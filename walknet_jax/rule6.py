@@ -26,11 +26,12 @@ The reflex as implemented, per receiver leg k and ipsilateral anterior sender s:
   inhibits its stance unit (−``drive``); the swing goes to the ground point
   ``x_touchdown − d · step_length`` with ``d = o_target_fw − o_target_bw`` (+1 forward: a back
   step; −1 backward: a forward step) — a point fixed to the substrate, so it moves in the body
-  frame as the body walks — Swing-net 2/3's lift filters restart (``fresh_lift``) and Swing-net
-  1's lift crosstalk follows the step's direction, so the foot is lifted. It ends at the next
+  frame as the body walks — and Swing-net 2/3's lift filters restart (``fresh_lift``), so the
+  foot is lifted (Swing-net 1 lifts only while α protracts, seed Sect. 3.1: a back step is not
+  lifted, so use net 2 or 3 with rule 6, as the ``rule6`` scenario does). It ends at the next
   touchdown (after the minimum swing time, as every swing). A TOT step not down after
-  ``max_duration`` (e.g. Swing-net 1 at high speed: its α-crosstalk lift holds the foot up while
-  it chases the receding ground point) gives up and the swing goes on to the normal target.
+  ``max_duration`` (e.g. while the foot chases a ground point that recedes fast) gives up and
+  the swing goes on to the normal target.
 
 The rule has its own Params (``types.Rule6Params``) and state (``types.Rule6State``); it does
 not change ``types.N_RULES``. ``gain = 0`` (the presets' default) switches it off exactly.
@@ -191,11 +192,6 @@ def update(
 def swing_target(state: Rule6State, aep_target: jnp.ndarray) -> jnp.ndarray:
     """(6,) x target of the Swing-net: the TOT step's target while it runs, else the AEP."""
     return state.active * state.target + (1.0 - state.active) * aep_target
-
-
-def swing_direction(state: Rule6State, direction: jnp.ndarray) -> jnp.ndarray:
-    """(6,) direction of each leg's swing: reversed during a TOT step (Swing-net 1 crosstalk)."""
-    return direction * (1.0 - 2.0 * state.active)
 
 
 def fresh_lift(lift_state: jnp.ndarray, trigger: jnp.ndarray, r6: Rule6Params) -> jnp.ndarray:

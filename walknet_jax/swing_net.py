@@ -58,7 +58,6 @@ def swing_velocities(
     aep_target_x: jnp.ndarray,
     o_swing: jnp.ndarray,
     lift_state: jnp.ndarray,
-    direction: jnp.ndarray,
     swing: SwingParams,
     body_height: jnp.ndarray,
     cfg: Config,
@@ -71,8 +70,6 @@ def swing_velocities(
         aep_target_x: (6,) swing target x, m.
         o_swing: (6,) swing unit outputs (drive the lift elements of nets 2 and 3).
         lift_state: (6, 2) low-pass states of o_swing (fast, slow).
-        direction: () or (6,) +1 forward, −1 backward; not used by any of the three nets (Swing-
-            net 1's lift follows α protraction whatever the walking direction, seed Sect. 3.1).
         swing: Swing-net parameters.
         body_height: () desired body height, m.
         cfg: ``cfg.swing_net`` selects the net.
