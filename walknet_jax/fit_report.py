@@ -99,12 +99,13 @@ def hard_stage(
                 "evaluations": r.evaluations,
             }
         )
+    key = "loss"
     if problem.validation_loss is not None:  # noisy model: select on unseen noise seeds
         validate = jax.jit(jax.vmap(problem.validation_loss))
         scores = validate(jnp.asarray(np.stack([r["theta"] for r in runs]), jnp.float32))
         for r, v in zip(runs, np.asarray(scores)):
             r["validation_loss"] = float(v)
-    key = "validation_loss" if problem.validation_loss is not None else "loss"
+        key = "validation_loss"
     best = min(runs, key=lambda r: r[key])
     info = {"method": "CMA-ES on hard gait statistics", "settings": dataclasses.asdict(cfg)}
     info["selected_on"] = key
@@ -268,7 +269,7 @@ def run(
         doc["fitted_stats_heldout"] = fit_targets.stick_heldout(problem, theta)
         doc["heldout"] = {
             "keys": list(fit_targets.STICK_HELDOUT_KEYS),
-            "duration_s": 60.0,
+            "duration_s": fit_targets.STICK_HELDOUT_DURATION,
             "in_duerr_range": {
                 k: lo <= doc["fitted_stats_heldout"][k] <= hi
                 for k, (lo, hi) in fit_targets.DUERR_RANGES.items()

@@ -222,6 +222,7 @@ STICK_VELOCITIES = (0.2, 0.35, 0.5)
 STICK_KEYS = tuple(range(8))
 STICK_VALIDATION_KEYS = tuple(range(200, 208))
 STICK_HELDOUT_KEYS = tuple(range(100, 110))
+STICK_HELDOUT_DURATION = 60.0  # s per held-out run
 #: The stick fit starts from ``tuned`` with this much PEP jitter (m): a variable walker.
 STICK_START_JITTER = 0.02
 #: The loss aims at the inner part of each Dürr range (this fraction of its width cut off at
@@ -241,12 +242,17 @@ def stick_stats(theta, base: Params, win: Window, velocities=STICK_VELOCITIES) -
     out = {k: jnp.mean(jnp.stack([p[k] for p in per])) for k in DUERR_RANGES}
     swing = jnp.stack([p["swing_s"] for p in per])
     stance = jnp.stack([p["stance_s"] for p in per])
-    logv = jnp.log(jnp.asarray(velocities))
-    lv = logv - logv.mean()
-    out["stance_slope"] = jnp.sum(lv * (jnp.log(stance) - jnp.log(stance).mean())) / jnp.sum(lv**2)
-    out["swing_cv"] = jnp.std(swing) / jnp.mean(swing)
+    out |= velocity_laws(jnp.asarray(velocities), swing, stance)
     out["swing_s"], out["stance_s"] = jnp.mean(swing), jnp.mean(stance)
     return out
+
+
+def velocity_laws(velocities: jax.Array, swing: jax.Array, stance: jax.Array) -> dict:
+    """``stance_slope`` (least-squares slope of log stance vs log v; insects: −1) and
+    ``swing_cv`` (CV of the swing duration over v; insects: ≈ 0) of (V,) durations, s."""
+    lv = jnp.log(velocities) - jnp.mean(jnp.log(velocities))
+    slope = jnp.sum(lv * (jnp.log(stance) - jnp.log(stance).mean())) / jnp.sum(lv**2)
+    return {"stance_slope": slope, "swing_cv": jnp.std(swing) / jnp.mean(swing)}
 
 
 def stick_loss(stats: dict, margin: float = STICK_RANGE_MARGIN) -> jax.Array:
@@ -282,13 +288,10 @@ def stick_hard_stats(
     per = jax.vmap(lambda v: jax.vmap(lambda k: one(v, k))(jnp.asarray(keys)))(vs)  # (V, K)
     out = {k: jnp.mean(per[k]) for k in DUERR_RANGES}
     swing, stance = jnp.mean(per["swing_s"], axis=1), jnp.mean(per["stance_s"], axis=1)
-    lv = jnp.log(vs) - jnp.mean(jnp.log(vs))
-    out["stance_slope"] = jnp.sum(lv * (jnp.log(stance) - jnp.log(stance).mean())) / jnp.sum(lv**2)
-    out["swing_cv"] = jnp.std(swing) / jnp.mean(swing)
-    return out
+    return out | velocity_laws(vs, swing, stance)
 
 
-def stick_heldout(problem: Problem, theta, duration: float = 60.0) -> dict:
+def stick_heldout(problem: Problem, theta, duration: float = STICK_HELDOUT_DURATION) -> dict:
     """The hard stick statistics at ``theta`` on noise seeds the fit never saw
     (``STICK_HELDOUT_KEYS``, ``duration`` s each), as floats: the check of a fit."""
     theta = jnp.asarray(theta, jnp.float32)

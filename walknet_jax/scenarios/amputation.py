@@ -211,10 +211,11 @@ def run(out: Path, quick: bool) -> ScenarioResult:
     res = analyse(rec, table, dt)
     out = Path(out)
     matrix = res[res["kind"] == "matrix"]
-    n_lost = np.array([6 - legs.parse_mask(m).sum() for m in matrix["amputated"]])
+    legs_lost = lambda masks: np.array([int(6 - legs.parse_mask(m).sum()) for m in masks])
+    n_lost = legs_lost(matrix["amputated"])
     walk = matrix.groupby(["amputated", "velocity"], sort=False)["walks"].mean().unstack()
     per_mask = matrix.groupby("amputated", sort=False)["walks"].mean()
-    lost = np.array([int(6 - legs.parse_mask(m).sum()) for m in per_mask.index])
+    lost = legs_lost(per_mask.index)
     overcome = per_mask >= OVERCOME_FRACTION
     lone = matrix.loc[matrix["amputated"].isin(list(SINGLE_LEG_SIDES)), "lone_leg_off_max_margin_m"]
     walk.to_csv(out / "walk_matrix.csv")
