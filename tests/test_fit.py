@@ -260,3 +260,21 @@ def test_stick_fit_hard_controller_in_duerr_ranges():
     for k, (lo, hi) in fit_targets.DUERR_RANGES.items():
         assert lo <= held[k] <= hi, (k, held[k], (lo, hi), res.theta)
     assert res.theta[names.index("pep_jitter")] > 0.01  # the fit needs the variability
+
+
+def test_stick_noise_sample_options():
+    """``--noise-seeds`` / ``--hard-duration``: disjoint training, validation and held-out
+    seeds; the defaults are the documented 8 + 8 seeds; bad values and other targets refused."""
+    from walknet_jax import cli, fit_targets
+
+    assert fit_targets.stick_keys(8) == (fit_targets.STICK_KEYS, fit_targets.STICK_VALIDATION_KEYS)
+    train, val = fit_targets.stick_keys(64)
+    assert len(set(train)) == len(set(val)) == 64
+    assert not set(train) & set(val)
+    assert not (set(train) | set(val)) & set(fit_targets.STICK_HELDOUT_KEYS)
+    with pytest.raises(ValueError, match="noise seeds"):
+        fit_targets.stick_keys(0)
+    with pytest.raises(ValueError, match="hard duration"):
+        fit_targets.stick_problem(hard_duration=5.0)
+    with pytest.raises(SystemExit, match="stick only"):
+        cli.main(["fit", "--target", "fly", "--noise-seeds", "16", "--out", "/nonexistent"])

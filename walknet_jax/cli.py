@@ -279,6 +279,15 @@ def cmd_scenario(args) -> int:
     return 0 if result.passed else 1
 
 
+def _stick_options(args) -> dict:
+    """``--noise-seeds`` / ``--hard-duration`` (stick only) as ``stick_problem`` options."""
+    options = {"n_seeds": args.noise_seeds, "hard_duration": args.hard_duration}
+    options = {k: v for k, v in options.items() if v is not None}
+    if options and args.target != "stick":
+        raise SystemExit("error: --noise-seeds and --hard-duration apply to --target stick only")
+    return options
+
+
 def cmd_fit(args) -> int:
     from walknet_jax import fit_report
 
@@ -293,6 +302,7 @@ def cmd_fit(args) -> int:
             progress=not args.no_progress,
             hard_generations=args.hard_generations,
             hard_random=args.hard_random,
+            problem_options=_stick_options(args),
         )
     except ValueError as err:
         raise SystemExit(f"error: {err}") from None
@@ -417,6 +427,19 @@ def build_parser() -> argparse.ArgumentParser:
         default=0,
         help="extra random starts of the hard stage (besides the 2 best relaxed ones and the "
         "preset; default 0)",
+    )
+    fit.add_argument(
+        "--noise-seeds",
+        type=int,
+        default=None,
+        help="stick: PEP-jitter noise seeds per hard-loss evaluation (and as many other seeds "
+        "for the validation; default 8; a GPU affords 64)",
+    )
+    fit.add_argument(
+        "--hard-duration",
+        type=float,
+        default=None,
+        help="stick: simulated seconds per hard-loss run (default 30)",
     )
     fit.add_argument("--no-progress", action="store_true", help="hide the progress line")
     fit.set_defaults(func=cmd_fit)

@@ -197,6 +197,7 @@ def run(
     hard_generations: int = 40,
     hard_popsize: int = 16,
     hard_random: int = 0,
+    problem_options: dict | None = None,
 ) -> dict:
     """Fit ``target`` and write the outputs to ``out``; returns the fit.json dict.
 
@@ -204,11 +205,12 @@ def run(
     (:func:`hard_stage`, ``hard_generations`` CMA-ES generations of ``hard_popsize`` per
     start, ``hard_random`` extra random starts; ``hard_generations=0``: none). ``grad``: ``'es'``
     or ``'ad'``; None: the problem's own settings (``problem.settings``: Adam + autodiff for
-    synthetic), else ``'es'``.
+    synthetic), else ``'es'``. ``problem_options`` go to ``fit_targets.get_problem`` (stick:
+    ``n_seeds``, ``hard_duration``).
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    problem = fit_targets.get_problem(target)
+    problem = fit_targets.get_problem(target, **(problem_options or {}))
     init = fit.random_starts(problem.specs, starts, seed=seed)
     init[0] = np.clip(problem.init, [s.lo for s in problem.specs], [s.hi for s in problem.specs])
     cfg = problem.settings or fit.FitConfig(grad="es", patience=max(steps // 3, 10))
@@ -263,7 +265,8 @@ def run(
         "loss_history_all": result.history,
         "wall_s": result.history_wall_s[-1] if result.history_wall_s.size else 0.0,
         "hard_stage_wall_s": sum(r["history_wall_s"][-1] for r in hard["runs"]) if hard else 0.0,
-        "settings": dataclasses.asdict(cfg) | {"starts": starts},
+        "settings": dataclasses.asdict(cfg)
+        | {"starts": starts, "problem_options": dict(problem_options or {})},
     }
     if problem.name == "stick":  # noisy model: the check on noise seeds the fit never saw
         doc["fitted_stats_heldout"] = fit_targets.stick_heldout(problem, theta)

@@ -222,6 +222,7 @@ STICK_VELOCITIES = (0.2, 0.35, 0.5)
 STICK_KEYS = tuple(range(8))
 STICK_VALIDATION_KEYS = tuple(range(200, 208))
 STICK_HELDOUT_KEYS = tuple(range(100, 110))
+STICK_HARD_DURATION = 30.0  # s per run of the hard loss and of the validation
 STICK_HELDOUT_DURATION = 60.0  # s per held-out run
 #: The stick fit starts from ``tuned`` with this much PEP jitter (m): a variable walker.
 STICK_START_JITTER = 0.02
@@ -300,8 +301,35 @@ def stick_heldout(problem: Problem, theta, duration: float = STICK_HELDOUT_DURAT
     return {k: float(v) for k, v in fn(theta).items()}
 
 
-def stick_problem(win: Window = Window(warmup=4.0, window=10.0)) -> Problem:
-    """Stick insect: Dürr 2005 ranges, swing ≈ constant, stance ∝ 1/v (slope −1 in log–log)."""
+def stick_keys(n_seeds: int) -> tuple[tuple[int, ...], tuple[int, ...]]:
+    """Noise seeds of the hard loss and of the validation, ``n_seeds`` each: the defaults
+    ``STICK_KEYS`` / ``STICK_VALIDATION_KEYS`` for 8, else ``10000 + i`` and ``20000 + i``;
+    never the held-out ``STICK_HELDOUT_KEYS``.
+
+    Raises:
+        ValueError: ``n_seeds`` outside 1..10000.
+    """
+    if not 1 <= n_seeds <= 10_000:
+        raise ValueError(f"the stick fit needs 1 to 10000 noise seeds, got {n_seeds}")
+    if n_seeds == len(STICK_KEYS):
+        return STICK_KEYS, STICK_VALIDATION_KEYS
+    return tuple(range(10_000, 10_000 + n_seeds)), tuple(range(20_000, 20_000 + n_seeds))
+
+
+def stick_problem(
+    win: Window = Window(warmup=4.0, window=10.0),
+    n_seeds: int = len(STICK_KEYS),
+    hard_duration: float = STICK_HARD_DURATION,
+) -> Problem:
+    """Stick insect: Dürr 2005 ranges, swing ≈ constant, stance ∝ 1/v (slope −1 in log–log).
+
+    ``n_seeds`` noise seeds × ``hard_duration`` s per velocity make one evaluation of the hard
+    loss (and, on other seeds, of the validation); more seeds average out more of the PEP
+    jitter's sampling noise, which the hard stage could otherwise fit (a GPU affords 64).
+    """
+    if not np.isfinite(hard_duration) or hard_duration <= 10.0:
+        raise ValueError(f"the stick hard duration must be > 10 s, got {hard_duration}")
+    keys, val_keys = stick_keys(n_seeds)
     base = presets.get_preset("tuned")
     base = base.replace(rules=base.rules.replace(pep_jitter=jnp.float32(STICK_START_JITTER)))
     stats = lambda th: stick_stats(th, base, win)
@@ -317,15 +345,18 @@ def stick_problem(win: Window = Window(warmup=4.0, window=10.0)) -> Problem:
         stats=stats,
         targets=targets,
         velocities=STICK_VELOCITIES,
-        hard_loss=lambda th: stick_loss(stick_hard_stats(th, base)),
+        hard_loss=lambda th: stick_loss(
+            stick_hard_stats(th, base, duration=hard_duration, keys=keys)
+        ),
         validation_loss=lambda th: stick_loss(
-            stick_hard_stats(th, base, keys=STICK_VALIDATION_KEYS)
+            stick_hard_stats(th, base, duration=hard_duration, keys=val_keys)
         ),
     )
 
 
-def get_problem(name: str, win: Window | None = None) -> Problem:
-    """``'synthetic'`` (``fit_recovery``; ``win`` is ignored), ``'fly'`` or ``'stick'``."""
+def get_problem(name: str, win: Window | None = None, **options) -> Problem:
+    """``'synthetic'`` (``fit_recovery``; ``win`` is ignored), ``'fly'`` or ``'stick'``;
+    ``options`` go to the problem's maker (stick: ``n_seeds``, ``hard_duration``)."""
     from walknet_jax import fit_recovery  # imports this module
 
     if name == "synthetic":
@@ -333,7 +364,7 @@ def get_problem(name: str, win: Window | None = None) -> Problem:
     makers = {"fly": fly_problem, "stick": stick_problem}
     if name not in makers:
         raise ValueError(f"unknown fit target {name!r}; targets are synthetic, fly, stick")
-    return makers[name]() if win is None else makers[name](win)
+    return makers[name](**options) if win is None else makers[name](win, **options)
 
 
 def hard_window_stats(
