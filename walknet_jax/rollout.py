@@ -3,6 +3,11 @@
 ``simulate`` is the pure, unjitted scan (compose transforms with it freely); ``rollout`` jits it
 for one hexapod and ``rollout_batch`` jits its ``vmap`` over a leading batch axis of Params and
 keys. What is recorded every ``cfg.record_stride`` control steps is a ``Record``.
+
+On a CPU with several XLA host devices (``walknet`` and the benchmark scripts ask for them, see
+``host_devices.py``), ``rollout_batch`` shards the batch axis over them (``host_sharded``): each
+device runs its slice of the same program on its own thread; each configuration's Record is
+the one it gets on one device at the per-device batch size.
 """
 
 from __future__ import annotations
@@ -13,7 +18,7 @@ from collections.abc import Callable
 import jax
 import jax.numpy as jnp
 
-from walknet_jax import controller, specialize
+from walknet_jax import controller, host_devices, specialize
 from walknet_jax.bodies import get_body
 from walknet_jax.struct import PyTreeNode
 from walknet_jax.types import Config, ControllerState, Params
@@ -164,8 +169,57 @@ def rollout_batch(params: Params, cfg: Config, keys: jax.Array) -> Record:
 
     Every leaf of ``params`` must carry the batch axis (use ``sweep.broadcast_params``).
     ``cfg`` is first specialised to concrete ``params`` over the whole batch (as ``rollout``).
+    With several CPU devices the batch is sharded over them (``host_sharded``).
     """
-    return _rollout_batch(params, specialize.specialize(params, cfg), keys)
+    cfg = specialize.specialize(params, cfg)
+    return host_sharded(_rollout_batch, params, cfg, keys)
+
+
+#: Smallest batch per device that ``host_sharded`` shards: XLA compiles batches of 1–3 to
+#: other vector code, whose results differ in the last bits (as on one device: a batch of 2
+#: vs 8), and such small batches gain nothing from more devices.
+MIN_PER_DEVICE = 4
+
+
+def host_sharded(fn, params: Params, cfg: Config, keys: jax.Array):
+    """``fn(params, cfg, keys)`` with the batch axis sharded over the local CPU devices.
+
+    Applies only where there are several local devices, all CPUs (``jax_num_cpu_devices`` or
+    ``--xla_force_host_platform_device_count``), the inputs are concrete and not yet placed on
+    several devices, and the batch has at least ``MIN_PER_DEVICE`` configurations per device.
+    A batch that is no multiple of the device count is padded by repeating its last
+    configuration, and the padding is cut off the result. Anything else (one device, GPUs,
+    traced or already sharded inputs) calls ``fn`` unchanged.
+
+    Each configuration's computation is the same on any device, so the Record is the one
+    device's at the per-device batch size, bit for bit (``tests/test_host_devices.py``). Like
+    any change of batch size, that may move the last bits of the analog fields: XLA compiles
+    some batch sizes to other vector code. At 4,096 × 1 s (``tuned``) 2 and 4 devices give the
+    rows of one device at 1,024 or 2,048, while one device at 4,096 and 8 devices differ from
+    those by ≤ 1.1e-5 N in ``load`` and ≤ 3e-8 m in ``pep_threshold``, every other field
+    identical.
+    """
+    devices = jax.local_devices()
+    leaves = jax.tree_util.tree_leaves((params, keys))
+    batch = keys.shape[0] if keys is not None else jnp.shape(leaves[0])[0]
+    if (
+        len(devices) < 2
+        or batch < MIN_PER_DEVICE * len(devices)
+        or any(d.platform != "cpu" for d in devices)
+        or any(isinstance(x, jax.core.Tracer) for x in leaves)
+        or any(isinstance(x, jax.Array) and len(x.sharding.device_set) > 1 for x in leaves)
+    ):
+        return fn(params, cfg, keys)
+    pad = -batch % len(devices)
+    sharding, _ = host_devices.mesh_sharding(devices)
+
+    def place(x):
+        if pad:
+            x = jnp.concatenate([x, jnp.repeat(x[-1:], pad, axis=0)])
+        return jax.device_put(x, sharding)
+
+    out = fn(jax.tree_util.tree_map(place, params), cfg, None if keys is None else place(keys))
+    return jax.tree_util.tree_map(lambda x: x[:batch], out) if pad else out
 
 
 def batch_params(params: Params, n: int) -> Params:

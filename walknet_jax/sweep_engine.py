@@ -33,11 +33,9 @@ import numpy as np
 import pandas as pd
 import xarray as xr
 import zarr
-from jax.sharding import NamedSharding
-from jax.sharding import PartitionSpec as P
 from tqdm.auto import tqdm
 
-from walknet_jax import gait, io, legs
+from walknet_jax import gait, host_devices, io, legs
 from walknet_jax.rollout import simulate
 from walknet_jax.sweep_spec import SweepSpec
 
@@ -99,10 +97,7 @@ def auto_chunk_size(spec: SweepSpec, n_runs: int, devices=None, memory_bytes=Non
     return min(per_device, math.ceil(n_runs / n_dev)) * n_dev
 
 
-def _mesh_sharding(devices):
-    auto = (jax.sharding.AxisType.Auto,)  # sharding propagated by XLA (the controller is unaware)
-    mesh = jax.make_mesh((len(devices),), ("batch",), axis_types=auto, devices=devices)
-    return NamedSharding(mesh, P("batch")), NamedSharding(mesh, P())
+_mesh_sharding = host_devices.mesh_sharding
 
 
 def iter_chunks(spec, plan, chunk_size, chunks, devices=None, order=None):
