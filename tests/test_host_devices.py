@@ -3,6 +3,7 @@
 The device count is fixed when JAX starts, so the sharded run is a subprocess with
 ``--xla_force_host_platform_device_count=2``; this test process keeps its own devices."""
 
+import json
 import os
 import subprocess
 import sys
@@ -74,3 +75,23 @@ def test_request_cpu_devices_leaves_a_running_backend_and_user_flags_alone(monke
     assert len(jax.local_devices()) == 1
     monkeypatch.setenv("XLA_FLAGS", "--xla_force_host_platform_device_count=3")
     assert host_devices.request_cpu_devices(2) is None
+
+
+def test_walknet_bench_asks_for_cpu_devices_unless_xla_flags_set_them():
+    env = {k: v for k, v in os.environ.items() if k not in ("XLA_FLAGS", "JAX_NUM_CPU_DEVICES")}
+    env["JAX_PLATFORMS"] = "cpu"
+    cmd = [sys.executable, "-m", "walknet_jax.cli", "bench", "--batch", "8", "--duration", "0.1"]
+    for xla_flags, n in ((None, 2), ("--xla_force_host_platform_device_count=1", 1)):
+        if xla_flags:
+            env["XLA_FLAGS"] = xla_flags  # the user's choice wins over --cpu-devices
+        proc = subprocess.run(
+            [*cmd, "--json", "--cpu-devices", "2"],
+            check=False,
+            env=env,
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
+        assert proc.returncode == 0, proc.stderr[-3000:]
+        assert json.loads(proc.stdout.strip().splitlines()[-1])["n_devices"] == n

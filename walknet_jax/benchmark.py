@@ -41,8 +41,9 @@ def kinematic_throughput(
     (first call); throughput is the best of ``repeats`` further calls.
 
     Returns:
-        dict with ``device, batch, n_steps, compile_s, wall_s, env_steps_per_s,
-        config_seconds_per_s, peak_host_mb, peak_device_mb``.
+        dict with ``device, backend, n_devices`` (devices the batch ran on: > 1 where it was
+        sharded over CPU host devices, ``rollout.host_sharded``), ``batch, n_steps, compile_s,
+        wall_s, env_steps_per_s, config_seconds_per_s, peak_host_mb, peak_device_mb``.
     """
     if batch < 1:
         raise ValueError(f"batch must be ≥ 1, got {batch}")
@@ -51,8 +52,9 @@ def kinematic_throughput(
     params = params.replace(velocity=jnp.linspace(0.05, 0.6, batch, dtype=jnp.float32))
     keys = jax.random.split(jax.random.key(0), batch)
     start = time.perf_counter()
-    jax.block_until_ready(rollout_batch(params, cfg, keys))
+    out = jax.block_until_ready(rollout_batch(params, cfg, keys))
     compile_s = time.perf_counter() - start
+    n_devices = len(out.x.sharding.device_set)  # > 1: sharded over CPU host devices
     best = float("inf")
     for _ in range(repeats):
         start = time.perf_counter()
@@ -63,6 +65,7 @@ def kinematic_throughput(
         "body": "kinematic",
         "device": str(jax.devices()[0].device_kind),
         "backend": jax.default_backend(),
+        "n_devices": n_devices,
         "batch": batch,
         "n_steps": cfg.n_steps,
         "compile_s": round(compile_s - best, 3),
@@ -80,6 +83,8 @@ def format_result(r: dict) -> str:
         f"{r['body']:9s} {r['device']:>12s} batch {r['batch']:6d}: {r['env_steps_per_s']:12,.0f} "
         f"env-steps/s, {r['config_seconds_per_s']:10,.1f} config·s/s, compile {r['compile_s']:.1f} s"
     )
+    if r.get("n_devices", 1) > 1:
+        line += f", {r['n_devices']} CPU devices"
     if r["body"] == "mjx":
         line += (
             f", {r['physics_steps_per_s']:,.0f} physics steps/s vs bare mjx.step "

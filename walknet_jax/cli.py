@@ -19,6 +19,11 @@ PRESET_HELP = (
     "--body mjx; see README 'Presets')"
 )
 MJX_PRESET = "tuned_mjx"
+CPU_DEVICES_HELP = (
+    "XLA host devices to split the CPU into; batched rollouts shard over them (default "
+    "$WALKNET_CPU_DEVICES or one per core; ignored where XLA_FLAGS sets "
+    "--xla_force_host_platform_device_count; no effect on a GPU)"
+)
 
 
 def _common(p: argparse.ArgumentParser, out_default: str) -> None:
@@ -317,6 +322,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="walknet", description="Walknet stick-insect walking controller in JAX"
     )
+    parser.add_argument("--cpu-devices", type=int, default=None, help=CPU_DEVICES_HELP)
     sub = parser.add_subparsers(dest="command", required=True)
 
     run = sub.add_parser(
@@ -389,6 +395,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     bench.add_argument("--preset", default=None, choices=presets.PRESETS, help=PRESET_HELP)
     bench.add_argument("--json", action="store_true", help="print one JSON object")
+    bench.add_argument("--cpu-devices", type=int, default=argparse.SUPPRESS, help=CPU_DEVICES_HELP)
     bench.set_defaults(func=cmd_bench)
 
     fit = sub.add_parser(
@@ -459,7 +466,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """The console script. Called with ``argv=None`` (the ``walknet`` script, ``python -m
+    walknet_jax.cli``) it first splits the CPU into host devices (``host_devices``); called
+    with an argument list (tests, other scripts) it leaves the process's devices alone."""
     args = build_parser().parse_args(argv)
+    if argv is None:
+        from walknet_jax import host_devices
+
+        host_devices.request_cpu_devices(args.cpu_devices)
     if args.func in (cmd_run, cmd_sweep, cmd_bench) and args.preset is None:
         args.preset = MJX_PRESET if args.body == "mjx" else presets.DEFAULT_PRESET
     return args.func(args)
