@@ -23,6 +23,14 @@ not defined there (0.2 m/s does settle; ``default_start_stable`` reports each ve
 Measured (full version, 1,000 runs): 72.8 % stable within 5 steps (0.4 m/s 91 %, 0.5 m/s 87 %,
 0.6 m/s 52 %, 0.75 m/s 61 %), 88.5 % within 10, 99.5 % stable by the end of the 30 s, 0.2 %
 flagged a fall; the slow part is the phase between the two sides.
+
+Coupling strength does not close the gap: ``sweeps/random_start_scan.py`` (H200, 2026-12-13;
+``results/scenarios/random-start/contra_scan.json``) scaled the contralateral shifts of rules 1,
+2 and 3 by 0–3 and rule 2's ipsilateral shift by 0.7 or 1 (128 variants × 256 of these starts):
+42–82 % within 5 steps, best with rule 3 contralateral off and rule 2 contralateral doubled
+(82 %: 0.4 m/s 97 %, 0.5 m/s 88 %, 0.6 m/s 77 %, 0.75 m/s 66 %); ``tuned`` itself scored 73 %.
+Slow runs sit for many steps in a period-2 pattern (the left–right phase alternating by
+0.2–0.3 cycles from one L1 step to the next) or drift slowly (≈ 0.01 cycle per step).
 """
 
 from __future__ import annotations
