@@ -33,10 +33,15 @@ def forward_kinematics(joint_angles: jnp.ndarray) -> jnp.ndarray:
     alpha, beta, gamma = joint_angles[:, 0], joint_angles[:, 1], joint_angles[:, 2]
     c, f, t = legs.SEGMENT_LENGTHS
     tibia_angle = beta - jnp.pi / 2 + gamma
-    radial = c + f * jnp.cos(beta) + t * jnp.cos(tibia_angle)
-    height = f * jnp.sin(beta) + t * jnp.sin(tibia_angle)
     heading = legs.MOUNT_YAW - legs.SIDE * alpha
-    offset = jnp.stack([radial * jnp.cos(heading), radial * jnp.sin(heading), height], axis=-1)
+    # cos / sin of the three angles as one (3, 6) array: batched on a CPU, XLA then computes
+    # them in a vectorised loop of their own instead of per element of the (6, 3) stack below
+    # (10 % of a kinematic control step; the same values bit for bit).
+    angles = jnp.stack([beta, tibia_angle, heading])
+    cos, sin = jnp.cos(angles), jnp.sin(angles)
+    radial = c + f * cos[0] + t * cos[1]
+    height = f * sin[0] + t * sin[1]
+    offset = jnp.stack([radial * cos[2], radial * sin[2], height], axis=-1)
     return jnp.asarray(legs.COXA_POSITIONS) + offset
 
 
@@ -67,23 +72,29 @@ def inverse_kinematics(foot_positions: jnp.ndarray) -> tuple[jnp.ndarray, jnp.nd
     """
     c, f, t = legs.SEGMENT_LENGTHS
     rel = foot_positions - jnp.asarray(legs.COXA_POSITIONS)
-    # α = SIDE·(MOUNT_YAW − heading) wrapped to (−π, π]: the angle of the foot direction
-    # rotated by −heading into the leg's mounting frame (no explicit wrap needed).
-    alpha = legs.SIDE * fastmath.atan2(
-        _SIN_MOUNT * rel[:, 0] - _COS_MOUNT * rel[:, 1],
-        _COS_MOUNT * rel[:, 0] + _SIN_MOUNT * rel[:, 1],
-    )
     radial = jnp.sqrt(rel[:, 0] ** 2 + rel[:, 1] ** 2 + _EPS**2) - c
     height = rel[:, 2]
     dist = jnp.sqrt(radial**2 + height**2 + _EPS**2)
     lo, hi = abs(f - t) + 1e-3, f + t - 1e-3
     dist_c = jnp.clip(dist, lo, hi)
     reach_error = jnp.maximum(dist - hi, 0.0) + jnp.maximum(lo - dist, 0.0)
-    cos_hip = (f**2 + dist_c**2 - t**2) / (2 * f * dist_c)
-    cos_knee = (f**2 + t**2 - dist_c**2) / (2 * f * t)
-    beta = fastmath.atan2(height, radial) + fastmath.arccos(jnp.clip(cos_hip, -1 + 1e-7, 1 - 1e-7))
-    knee = fastmath.arccos(jnp.clip(cos_knee, -1 + 1e-7, 1 - 1e-7))  # interior femur–tibia angle
-    gamma = knee - jnp.pi / 2
+    cos_hip = jnp.clip((f**2 + dist_c**2 - t**2) / (2 * f * dist_c), -1 + 1e-7, 1 - 1e-7)
+    cos_knee = jnp.clip((f**2 + t**2 - dist_c**2) / (2 * f * t), -1 + 1e-7, 1 - 1e-7)
+    # The four angles as one atan2 of (4, 6) arrays (arccos x = atan2(√(1 − x²), x), as
+    # fastmath.arccos): batched on a CPU, a vectorised loop of its own instead of per element
+    # of the (6, 3) stack below; the same values bit for bit. Rows: α / SIDE, the angle of the
+    # foot direction rotated by −heading into the leg's mounting frame (= MOUNT_YAW − heading
+    # wrapped to (−π, π], no explicit wrap needed); the femur's elevation; the hip angle; the
+    # interior femur–tibia angle.
+    ys = [_SIN_MOUNT * rel[:, 0] - _COS_MOUNT * rel[:, 1], height]
+    xs = [_COS_MOUNT * rel[:, 0] + _SIN_MOUNT * rel[:, 1], radial]
+    for x in (cos_hip, cos_knee):
+        ys.append(jnp.sqrt(jnp.maximum((1.0 - x) * (1.0 + x), 0.0)))
+        xs.append(x)
+    angle = fastmath.atan2(jnp.stack(ys), jnp.stack(xs))
+    alpha = legs.SIDE * angle[0]
+    beta = angle[1] + angle[2]
+    gamma = angle[3] - jnp.pi / 2
     return jnp.stack([alpha, beta, gamma], axis=-1), reach_error
 
 
