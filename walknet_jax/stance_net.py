@@ -50,15 +50,16 @@ def kinematic_stance_velocities(
     dx, dyaw = body_velocity[0] * dt, body_velocity[1] * dt
     p = sensors.foot_positions
     # The body translates by dx along its x and turns by dyaw: feet move the opposite way.
-    shifted = p - jnp.array([1.0, 0.0, 0.0]) * dx
+    # (Column by column, without (6, 3) stacks: those are slow loops on a CPU batch.)
+    shifted_x, shifted_y = p[:, 0] - 1.0 * dx, p[:, 1] - 0.0 * dx
     c, s = jnp.cos(-dyaw), jnp.sin(-dyaw)
-    x = c * shifted[:, 0] - s * shifted[:, 1]
-    y = s * shifted[:, 0] + c * shifted[:, 1]
+    x = c * shifted_x - s * shifted_y
+    y = s * shifted_x + c * shifted_y
     # Height control: negative feedback of foot z toward −body_height.
     z_error = -params.stance.body_height - p[:, 2]
     z = p[:, 2] + jnp.minimum(params.stance.height_gain * dt, 1.0) * z_error
-    q_next, _ = kinematics.inverse_kinematics(jnp.stack([x, y, z], axis=-1))
-    return (q_next - sensors.joint_angles) / dt
+    alpha, beta, gamma, _ = kinematics.joint_coordinates(x, y, z)
+    return (jnp.stack([alpha, beta, gamma], axis=-1) - sensors.joint_angles) / dt
 
 
 def stance_velocities(

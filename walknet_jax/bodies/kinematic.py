@@ -155,19 +155,21 @@ def advance(params: Params, cfg: Config, state: KinematicState, commands: Comman
     limits = jnp.asarray(legs.JOINT_LIMITS)
     qdot = commands.joint_velocities * params.leg_mask[:, None]
     q = jnp.clip(state.joint_angles + dt * qdot, limits[..., 0], limits[..., 1])
-    # The ground blocks the feet: lift any foot below z = 0 back onto the ground.
+    # The ground blocks the feet: lift any foot below z = 0 back onto the ground. (Feet as
+    # columns x, y, z, without (6, 3) stacks: those are slow loops on a CPU batch.)
     feet = kinematics.forward_kinematics(q)
+    foot_x, foot_y, foot_z = feet[:, 0], feet[:, 1], feet[:, 2]
     ground_z = -params.stance.body_height
-    below = (feet[:, 2] < ground_z) & (params.leg_mask > 0.5)
-    on_ground = feet.at[:, 2].set(jnp.where(below, ground_z, feet[:, 2]))
-    q = jnp.where(below[:, None], kinematics.inverse_kinematics(on_ground)[0], q)
-    feet = jnp.where(below[:, None], on_ground, feet)
-    contact = _contact(params.stance.body_height + feet[:, 2], params, cfg)
+    below = (foot_z < ground_z) & (params.leg_mask > 0.5)
+    foot_z = jnp.where(below, ground_z, foot_z)
+    alpha, beta, gamma, _ = kinematics.joint_coordinates(foot_x, foot_y, foot_z)
+    q = jnp.where(below[:, None], jnp.stack([alpha, beta, gamma], axis=-1), q)
+    contact = _contact(params.stance.body_height + foot_z, params, cfg)
     supported = jnp.minimum(jnp.sum(contact), 1.0)
     v, yaw_rate = commands.body_velocity[0] * supported, commands.body_velocity[1] * supported
     x, y, yaw = state.pose
     pose = jnp.stack([x + v * dt * jnp.cos(yaw), y + v * dt * jnp.sin(yaw), yaw + yaw_rate * dt])
-    margin = stability_margin(feet[:, :2], contact)
+    margin = stability_margin(jnp.stack([foot_x, foot_y], axis=-1), contact)
     unstable_time = jnp.where(margin < 0, state.unstable_time + dt, 0.0)
     fell = jnp.maximum(state.fell, (unstable_time > FALL_TIME).astype(jnp.float32))
     return KinematicState(
