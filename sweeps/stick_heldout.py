@@ -24,7 +24,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from walknet_jax import fit_targets, gait_soft, rollout
+from walknet_jax import fit_targets, rollout
 from walknet_jax.fit_targets import DUERR_RANGES, STICK_SPECS, apply_specs
 from walknet_jax.types import Config
 
@@ -44,9 +44,7 @@ def per_seed_efficacies(theta, keys, duration: float, transient: float = 5.0) ->
     def one(v, k):
         p = apply_specs(base.replace(velocity=v), STICK_SPECS, theta)
         sw = rollout.simulate(p, cfg, jax.random.key(k))[1].swinging[t0:]
-        return fit_targets.duerr_groups(sw, cfg.ctrl_dt) | {
-            "swing_s": gait_soft.soft_summary(sw, cfg.ctrl_dt)["swing_s"]
-        }
+        return fit_targets.duerr_groups(sw, cfg.ctrl_dt)
 
     vs = jnp.asarray(fit_targets.STICK_VELOCITIES, jnp.float32)
     fn = jax.jit(jax.vmap(lambda v: jax.vmap(lambda k: one(v, k))(jnp.asarray(keys))))

@@ -278,3 +278,27 @@ def test_stick_noise_sample_options():
         fit_targets.stick_problem(hard_duration=5.0)
     with pytest.raises(SystemExit, match="stick only"):
         cli.main(["fit", "--target", "fly", "--noise-seeds", "16", "--out", "/nonexistent"])
+
+
+def test_stick_heldout_summary_mean_se_and_verdict():
+    """``sweeps/stick_heldout.py``: mean, standard error and seed SD per Dürr group, and the
+    in-range verdict judged on the mean over seeds."""
+    import importlib.util
+    from pathlib import Path
+
+    from walknet_jax import fit_targets
+
+    path = Path(__file__).resolve().parents[1] / "sweeps" / "stick_heldout.py"
+    spec = importlib.util.spec_from_file_location("stick_heldout", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    per_seed = {k: np.array([lo, hi, lo, hi]) for k, (lo, hi) in fit_targets.DUERR_RANGES.items()}
+    per_seed["eff_rule1_ipsi"] = np.array([0.80, 0.82, 0.81, 0.83])  # below 0.84–0.95
+    out = mod.summarise(per_seed)
+    lo, hi = fit_targets.DUERR_RANGES["eff_rule1_contra"]
+    assert out["eff_rule1_contra"]["mean"] == pytest.approx((lo + hi) / 2)
+    sd = np.std([lo, hi, lo, hi], ddof=1)
+    assert out["eff_rule1_contra"]["sd_per_seed"] == pytest.approx(sd)
+    assert out["eff_rule1_contra"]["se"] == pytest.approx(sd / 2)
+    assert out["eff_rule1_contra"]["in_range"]
+    assert not out["eff_rule1_ipsi"]["in_range"]
