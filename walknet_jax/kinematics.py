@@ -70,31 +70,8 @@ def inverse_kinematics(foot_positions: jnp.ndarray) -> tuple[jnp.ndarray, jnp.nd
         joint_angles: (6, 3) α, β, γ, rad.
         reach_error: (6,) distance the target lies outside the reachable shell, m (0 if reachable).
     """
-    c, f, t = legs.SEGMENT_LENGTHS
     rel = foot_positions - jnp.asarray(legs.COXA_POSITIONS)
-    radial = jnp.sqrt(rel[:, 0] ** 2 + rel[:, 1] ** 2 + _EPS**2) - c
-    height = rel[:, 2]
-    dist = jnp.sqrt(radial**2 + height**2 + _EPS**2)
-    lo, hi = abs(f - t) + 1e-3, f + t - 1e-3
-    dist_c = jnp.clip(dist, lo, hi)
-    reach_error = jnp.maximum(dist - hi, 0.0) + jnp.maximum(lo - dist, 0.0)
-    cos_hip = jnp.clip((f**2 + dist_c**2 - t**2) / (2 * f * dist_c), -1 + 1e-7, 1 - 1e-7)
-    cos_knee = jnp.clip((f**2 + t**2 - dist_c**2) / (2 * f * t), -1 + 1e-7, 1 - 1e-7)
-    # The four angles as one atan2 of (4, 6) arrays (arccos x = atan2(√(1 − x²), x), as
-    # fastmath.arccos): batched on a CPU, a vectorised loop of its own instead of per element
-    # of the (6, 3) stack below; the same values bit for bit. Rows: α / SIDE, the angle of the
-    # foot direction rotated by −heading into the leg's mounting frame (= MOUNT_YAW − heading
-    # wrapped to (−π, π], no explicit wrap needed); the femur's elevation; the hip angle; the
-    # interior femur–tibia angle.
-    ys = [_SIN_MOUNT * rel[:, 0] - _COS_MOUNT * rel[:, 1], height]
-    xs = [_COS_MOUNT * rel[:, 0] + _SIN_MOUNT * rel[:, 1], radial]
-    for x in (cos_hip, cos_knee):
-        ys.append(jnp.sqrt(jnp.maximum((1.0 - x) * (1.0 + x), 0.0)))
-        xs.append(x)
-    angle = fastmath.atan2(jnp.stack(ys), jnp.stack(xs))
-    alpha = legs.SIDE * angle[0]
-    beta = angle[1] + angle[2]
-    gamma = angle[3] - jnp.pi / 2
+    alpha, beta, gamma, reach_error = _leg_angles(rel[:, 0], rel[:, 1], rel[:, 2])
     return jnp.stack([alpha, beta, gamma], axis=-1), reach_error
 
 
@@ -104,16 +81,19 @@ def joint_coordinates(x, y, z) -> tuple[jnp.ndarray, jnp.ndarray, jnp.ndarray, j
 
     For the hot path (the kinematic body's ground constraint, the Stance-net), whose feet are
     columns already: on a CPU batch a (6, 3) stack and its column slices are element-by-element
-    loops of their own. ``inverse_kinematics`` keeps its own copy of the body on purpose:
-    written as a call of this function it compiled, in some controller configurations, to
-    other fused multiply-adds (Records 1 ulp apart between dense and specialised Configs,
-    ``tests/test_specialize.py``), while as it is, those stay bit for bit what they were.
+    loops of their own. ``inverse_kinematics`` subtracts the coxa positions as one (6, 3) array
+    and this function column by column: written as a call of this function it compiled, in
+    some controller configurations, to other fused multiply-adds (Records 1 ulp apart between
+    dense and specialised Configs, ``tests/test_specialize.py``); both share ``_leg_angles``.
     """
-    c, f, t = legs.SEGMENT_LENGTHS
     coxa = legs.COXA_POSITIONS
-    rel_x, rel_y = x - coxa[:, 0], y - coxa[:, 1]
+    return _leg_angles(x - coxa[:, 0], y - coxa[:, 1], z - coxa[:, 2])
+
+
+def _leg_angles(rel_x, rel_y, height):
+    """α, β, γ (rad) and reach error (m), (6,) each, of feet at (6,) coxa-relative x, y, z."""
+    c, f, t = legs.SEGMENT_LENGTHS
     radial = jnp.sqrt(rel_x**2 + rel_y**2 + _EPS**2) - c
-    height = z - coxa[:, 2]
     dist = jnp.sqrt(radial**2 + height**2 + _EPS**2)
     lo, hi = abs(f - t) + 1e-3, f + t - 1e-3
     dist_c = jnp.clip(dist, lo, hi)
