@@ -51,7 +51,7 @@ def kinematic_stance_velocities(
     p = sensors.foot_positions
     # The body translates by dx along its x and turns by dyaw: feet move the opposite way.
     # (Column by column, without (6, 3) stacks: those are slow loops on a CPU batch.)
-    shifted_x, shifted_y = p[:, 0] - 1.0 * dx, p[:, 1] - 0.0 * dx
+    shifted_x, shifted_y = p[:, 0] - dx, p[:, 1]
     c, s = jnp.cos(-dyaw), jnp.sin(-dyaw)
     x = c * shifted_x - s * shifted_y
     y = s * shifted_x + c * shifted_y

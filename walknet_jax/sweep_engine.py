@@ -97,9 +97,6 @@ def auto_chunk_size(spec: SweepSpec, n_runs: int, devices=None, memory_bytes=Non
     return min(per_device, math.ceil(n_runs / n_dev)) * n_dev
 
 
-_mesh_sharding = host_devices.mesh_sharding
-
-
 def iter_chunks(spec, plan, chunk_size, chunks, devices=None, order=None):
     """Yield ``(chunk index, global runs (b,), host outputs)`` for the chunks, in order.
 
@@ -112,7 +109,7 @@ def iter_chunks(spec, plan, chunk_size, chunks, devices=None, order=None):
         raise SweepError(
             f"chunk_size must be a positive multiple of the {len(devices)} devices, got {chunk_size}"
         )
-    batch, replicated = _mesh_sharding(devices)
+    batch, replicated = host_devices.mesh_sharding(devices)
     cfg, base = spec.config(), spec.base_params()
     order = np.arange(plan.n_runs) if order is None else np.asarray(order, int)
     static = {"cfg": cfg, "pose_stride": spec.pose_stride, "random_start": spec.random_start}
