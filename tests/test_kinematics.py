@@ -59,6 +59,28 @@ def test_stability_margin_square():
     assert float(kinematic.stability_margin(feet, two)) == -1.0
 
 
+def test_support_test_is_the_sign_of_the_stability_margin():
+    # The fall detector's inside/outside test against the margin it replaces in the step:
+    # random foot sets around the origin, random contacts (incl. < 3 feet), both sides of 0.
+    rng = np.random.default_rng(3)
+    n = 4000
+    feet = rng.uniform(-0.4, 0.4, (n, 6, 2)).astype(np.float32) + rng.uniform(-0.3, 0.3, (n, 1, 2))
+    contact = (rng.uniform(size=(n, 6)) < 0.6).astype(np.float32)
+    feet, contact = jnp.asarray(feet, jnp.float32), jnp.asarray(contact)
+    margin = np.asarray(jax.vmap(kinematic.stability_margin)(feet, contact))
+    inside = np.asarray(jax.vmap(kinematic.supports_origin)(feet[..., 0], feet[..., 1], contact))
+    clear = np.abs(margin) > 1e-5  # away from the boundary (float rounding, HULL_TOLERANCE)
+    assert clear.mean() > 0.99 and 0.2 < inside.mean() < 0.8  # both cases well represented
+    np.testing.assert_array_equal(inside[clear], margin[clear] >= 0)
+    assert not inside[np.asarray(contact).sum(1) < 3].any()  # < 3 feet: never supported
+    square = jnp.array([[1.0, 1.0], [1.0, -1.0], [-1.0, 1.0], [-1.0, -1.0], [0, 0], [0, 0]])
+    four = jnp.array([1.0, 1, 1, 1, 0, 0])
+    assert bool(kinematic.supports_origin(square[:, 0], square[:, 1], four))
+    edge = square + jnp.array([1.0, 0.0])  # the origin on the polygon's edge: closed polygon
+    assert bool(kinematic.supports_origin(edge[:, 0], edge[:, 1], four))
+    assert not bool(kinematic.supports_origin(edge[:, 0] + 1e-3, edge[:, 1], four))
+
+
 def test_static_load_balances_weight():
     feet = jnp.array(
         [[0.4, 0.3], [0.0, 0.35], [-0.3, 0.3], [0.4, -0.3], [0.0, -0.35], [-0.3, -0.3]]

@@ -15,6 +15,8 @@ Differentiable: every operation is smooth almost everywhere (contact uses ``gate
 
 from __future__ import annotations
 
+import itertools
+
 import jax
 import jax.numpy as jnp
 
@@ -126,6 +128,39 @@ def stability_margin(feet_xy: jnp.ndarray, contact: jnp.ndarray) -> jnp.ndarray:
     return jnp.where(enough & jnp.isfinite(margin), margin, -1.0)
 
 
+#: The 15 leg pairs i < j and the 20 leg triples i < j < k of ``supports_origin``.
+_PAIRS = tuple(itertools.combinations(range(6), 2))
+_TRIPLES = tuple(itertools.combinations(range(6), 3))
+
+
+def supports_origin(foot_x: jnp.ndarray, foot_y: jnp.ndarray, contact: jnp.ndarray):
+    """() bool: the origin lies in the closed support polygon of ≥ 3 contacting feet.
+
+    The sign of ``stability_margin`` (≥ 0 here, < 0 not), found without the polygon: in the
+    plane a point of the convex hull of the feet lies in a triangle of three of them
+    (Carathéodory), and the origin lies in the closed triangle (a, b, c) when the cross products
+    a × b, b × c, c × a share a sign. 15 cross products and 20 triangles of (batch,) columns:
+    on a CPU batch of 4,096 the margin's (6, 6, 6) hull-edge test in every step cost 14 % of a
+    kinematic control step, this test ~1 % (issue 7, ``results/benchmarks.md``); the margin
+    itself is computed for the records only. The two can disagree only where the origin is
+    within float rounding (~1e-7 m) or ``HULL_TOLERANCE`` of the polygon's boundary
+    (``tests/test_kinematics.py``).
+
+    Args:
+        foot_x, foot_y: (6,) foot positions in the body frame, m.
+        contact: (6,) ground contact, 0..1 (> 0.5 counts).
+    """
+    on = contact > 0.5
+    cross = {(i, j): foot_x[i] * foot_y[j] - foot_y[i] * foot_x[j] for i, j in _PAIRS}
+    inside = jnp.zeros((), dtype=bool)
+    for i, j, k in _TRIPLES:
+        ab, bc, ca = cross[i, j], cross[j, k], -cross[i, k]  # exact antisymmetry: c × a
+        left = (ab >= 0) & (bc >= 0) & (ca >= 0)
+        right = (ab <= 0) & (bc <= 0) & (ca <= 0)
+        inside = inside | (on[i] & on[j] & on[k] & (left | right))
+    return inside
+
+
 def _feet(state: KinematicState, params: Params):
     feet = kinematics.forward_kinematics(state.joint_angles)
     z_world = params.stance.body_height + feet[:, 2]
@@ -169,8 +204,9 @@ def advance(params: Params, cfg: Config, state: KinematicState, commands: Comman
     v, yaw_rate = commands.body_velocity[0] * supported, commands.body_velocity[1] * supported
     x, y, yaw = state.pose
     pose = jnp.stack([x + v * dt * jnp.cos(yaw), y + v * dt * jnp.sin(yaw), yaw + yaw_rate * dt])
-    margin = stability_margin(jnp.stack([foot_x, foot_y], axis=-1), contact)
-    unstable_time = jnp.where(margin < 0, state.unstable_time + dt, 0.0)
+    # Static stability: the sign of the margin (the value itself is computed for records only).
+    stable = supports_origin(foot_x, foot_y, contact)
+    unstable_time = jnp.where(stable, 0.0, state.unstable_time + dt)
     fell = jnp.maximum(state.fell, (unstable_time > FALL_TIME).astype(jnp.float32))
     return KinematicState(
         joint_angles=q,
