@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from walknet_jax import channels, presets, rollout, specialize
+from walknet_jax import types as T
 from walknet_jax.types import Config
 
 B = 4
@@ -38,6 +39,16 @@ def _reflexes_on(p):
     return p.replace(swing_reflex=r.replace(search_gain=jnp.ones(B), levator_gain=jnp.ones(B)))
 
 
+def _varied_network(p):
+    # One configuration's swing/stance self-excitation 10 % weaker: the batch no longer shares
+    # its motivation weights, so the per-configuration (gathered) sum runs instead of constants.
+    w = p.motivation.weights
+    sw = T.N_GLOBAL_UNITS + T.SWING * 6 + np.arange(6)
+    st = T.N_GLOBAL_UNITS + T.STANCE * 6 + np.arange(6)
+    w = w.at[1, sw, sw].multiply(0.9).at[1, st, st].multiply(0.9)
+    return p.replace(motivation=p.motivation.replace(weights=w))
+
+
 @pytest.mark.parametrize(
     ("preset", "change", "swing_net"),
     [
@@ -60,11 +71,32 @@ def test_specialised_records_match_dense(preset, change, swing_net):
     np.testing.assert_allclose(fast.pep_threshold, dense.pep_threshold, atol=1e-6)
 
 
+def test_per_configuration_motivation_weights_match_dense_up_to_rounding():
+    # Weights that differ across the batch: the gathered per-configuration sum (4 terms per
+    # unit) against the dense 34-term product; with weights like 0.9 their roundings differ.
+    params = _varied_network(_batch())
+    assert specialize.specialize(params, Config()).motivation_weights is None
+    dense, fast = _records(params, Config(duration=3.0))
+    for field in ("swinging", "contact"):
+        np.testing.assert_array_equal(getattr(fast, field), getattr(dense, field), err_msg=field)
+    for field in ("foot_x", "foot_z", "x", "y", "stability_margin"):
+        np.testing.assert_allclose(getattr(fast, field), getattr(dense, field), atol=1e-6)
+
+
 def test_specialize_reads_the_params():
     params = _batch()
     cfg = specialize.specialize(params, Config())
     assert len(cfg.rule_edges) == 56  # of 216: the presets' edges, both walking directions
     assert len(cfg.motivation_connections) == 104  # of 34 x 34
+    # One network for the whole batch: its weights become constants of the program …
+    w = np.asarray(params.motivation.weights)[0]
+    assert cfg.motivation_weights == tuple(float(w[t, s]) for t, s in cfg.motivation_connections)
+    # … but not where the configurations' networks differ (per-configuration weights).
+    varied = params.motivation.weights.at[1, 0, 0].multiply(0.5)
+    mixed = specialize.specialize(
+        params.replace(motivation=params.motivation.replace(weights=varied)), Config()
+    )
+    assert mixed.motivation_weights is None and mixed.motivation_connections is not None
     assert cfg.rule6 is False and cfg.swing_reflexes is False
     on = specialize.specialize(_reflexes_on(_rule6_on(params)), Config())
     assert on.rule6 is None and on.swing_reflexes is None  # compiled in
@@ -90,3 +122,9 @@ def test_static_switches_never_drop_what_the_params_turn_on():
     listed = specialize.specialize(params, Config()).motivation_connections
     with pytest.raises(ValueError, match="motivation_connections"):
         specialize.specialize(bad, Config(motivation_connections=listed))
+    values = specialize.specialize(params, Config()).motivation_weights
+    other = params.motivation.weights.at[:, 10, 10].multiply(2.0)  # a listed connection changed
+    changed = params.replace(motivation=params.motivation.replace(weights=other))
+    fixed = Config(motivation_connections=listed, motivation_weights=values)
+    with pytest.raises(ValueError, match="motivation_weights"):
+        specialize.specialize(changed, fixed)

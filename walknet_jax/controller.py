@@ -120,7 +120,7 @@ def prepare(params: Params, cfg: Config) -> dict:
     out = {}
     if cfg.rule_edges:
         out["edges"] = channels.edge_tables(params, cfg.rule_edges)
-    if cfg.motivation_connections:
+    if cfg.motivation_connections and cfg.motivation_weights is None:
         out["weights"] = motivation.gather_weights(
             params.motivation.weights, cfg.motivation_connections
         )
@@ -186,8 +186,9 @@ def walknet_step(
     weights = prepared.get("weights", mp.weights)
     connections = cfg.motivation_connections
     activation = motivation.update(
-        state.activation, weights, mp.bias, mp.tau, inputs, dt, connections, "weights" in prepared
-    )
+        state.activation, weights, mp.bias, mp.tau, inputs, dt, connections,
+        "weights" in prepared, cfg.motivation_weights,
+    )  # fmt: skip
     new_leg_o = motivation.leg_outputs(activation)
     o_swing, o_stance, o_leg = new_leg_o[T.SWING], new_leg_o[T.STANCE], new_leg_o[T.LEG]
     if cfg.soft:

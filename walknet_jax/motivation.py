@@ -100,6 +100,7 @@ def update(
     dt: float,
     connections: tuple | None = None,
     gathered: bool = False,
+    constant: tuple | None = None,
 ) -> jnp.ndarray:
     """One low-pass step of the whole network (synchronous update).
 
@@ -116,12 +117,20 @@ def update(
             float rounding.
         gathered: with ``connections``, ``weights`` is already ``gather_weights(W, connections)``
             (L, N), computed once per rollout (``controller.prepare``).
+        constant: optional static weights of ``connections`` (``Config.motivation_weights``,
+            the same for the whole batch): ``weights`` is then ignored and ``W @ o`` is a
+            product with the constant matrix they form.
 
     Returns:
         (N,) new activations.
     """
     o = outputs(activation)
-    if connections:
+    if constant:
+        # One product with a constant matrix: under vmap a single matrix product over the
+        # batch instead of per-configuration gathers and sums (issue 7).
+        w = constant_matrix(connections, constant, activation.shape[-1])
+        recurrent = jnp.dot(jnp.asarray(w), o, precision=jax.lax.Precision.HIGHEST)
+    elif connections:
         w = weights if gathered else gather_weights(weights, connections)
         source, _ = _sources(connections, activation.shape[-1])
         recurrent = jnp.sum(w * o[source], axis=0)
@@ -139,6 +148,25 @@ def connections_of(weights) -> tuple:
     w = np.asarray(weights)
     nz = (w.reshape(-1, *w.shape[-2:]) != 0).any(axis=0)
     return tuple((int(t), int(s)) for t, s in zip(*np.nonzero(nz)))
+
+
+def weights_at(weights, connections: tuple) -> tuple | None:
+    """``Config.motivation_weights`` of concrete ``weights`` (N, N) with leading batch axes:
+    the float32 weight of each of ``connections``, or ``None`` where the batch's networks
+    differ (``specialize.py``)."""
+    w = np.asarray(weights, dtype=np.float32).reshape(-1, *np.shape(weights)[-2:])
+    if not np.all(w == w[:1]):
+        return None
+    return tuple(float(w[0, t, s]) for t, s in connections)
+
+
+@functools.lru_cache(maxsize=32)
+def constant_matrix(connections: tuple, values: tuple, n: int) -> np.ndarray:
+    """(n, n) float32 ``W[target, source]`` with ``values`` at ``connections``, else 0."""
+    w = np.zeros((n, n), dtype=np.float32)
+    for (t, s), v in zip(connections, values, strict=True):
+        w[t, s] = v
+    return w
 
 
 def gather_weights(weights: jnp.ndarray, connections: tuple) -> jnp.ndarray:

@@ -8,7 +8,9 @@ Three parts of the controller cost every step whether or not they can act:
 * rule 6, the treading-on-tarsus reflex (``rule6.py``): off exactly when ``Rule6Params.gain``
   is 0 (the presets); ``Config.rule6 = False`` compiles it out;
 * the motivation network's ``W @ o``: dense 34 × 34 per configuration, of which the presets
-  use 104 weights (at most 4 per unit); ``Config.motivation_connections`` sums only those;
+  use 104 weights (at most 4 per unit); ``Config.motivation_connections`` sums only those, and
+  where the whole batch has the same weights (a sweep that does not vary them),
+  ``Config.motivation_weights`` makes them constants: one matrix product over the batch;
 * searching and the levator reflex (``swing_reflexes.py``): off exactly when both gains are 0
   (the presets); ``Config.swing_reflexes = False`` compiles them out;
 * the step-to-step PEP jitter (``pep.jitter``, a PRNG draw every step): off exactly when
@@ -64,6 +66,13 @@ def check(params: Params, cfg: Config) -> None:
                 f"Config.motivation_connections lacks non-zero weights (target, source): "
                 f"{missing[:8]}{' …' if len(missing) > 8 else ''}"
             )
+    if cfg.motivation_weights is not None:
+        values = motivation.weights_at(params.motivation.weights, cfg.motivation_connections)
+        if values != tuple(cfg.motivation_weights):
+            raise ValueError(
+                "Config.motivation_weights differ from Params.motivation.weights (or these "
+                "differ across the batch)"
+            )
     if cfg.rule_edges is not None:
         missing = channels.missing_edges(params.rules, cfg.rule_edges)
         if missing:
@@ -84,7 +93,8 @@ def specialize(params: Params, cfg: Config) -> Config:
         cfg: static configuration.
 
     Returns:
-        Config with ``rule_edges`` (sorted triples), ``rule6``, ``swing_reflexes`` and
+        Config with ``rule_edges`` (sorted triples), ``motivation_connections`` (and
+        ``motivation_weights`` where the batch shares them), ``rule6``, ``swing_reflexes`` and
         ``pep_jitter`` set.
     """
     if not _concrete(params):
@@ -95,6 +105,10 @@ def specialize(params: Params, cfg: Config) -> Config:
         changes["rule_edges"] = channels.edges_for(params.rules)
     if cfg.motivation_connections is None:
         changes["motivation_connections"] = motivation.connections_of(params.motivation.weights)
+        if cfg.motivation_weights is None:
+            changes["motivation_weights"] = motivation.weights_at(
+                params.motivation.weights, changes["motivation_connections"]
+            )
     if cfg.rule6 is None and not np.any(np.asarray(params.rule6.gain) != 0):
         changes["rule6"] = False
     reflex = params.swing_reflex

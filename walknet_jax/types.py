@@ -311,6 +311,10 @@ class Config:
         motivation_connections: ``None`` = the motivation network's ``W @ o`` dense, else
             sorted ``(target, source)`` pairs holding every non-zero weight (set from the
             Params by ``specialize.py``).
+        motivation_weights: ``None``, or the weights of ``motivation_connections`` (one float
+            each, same order) where every configuration of the batch has the same network:
+            ``W @ o`` is then a product with a constant matrix (a single matrix product over
+            the batch; set by ``specialize.py``).
         rule6: rule 6 compiled in (``None``/``True``) or out (``False``, valid only with
             ``Rule6Params.gain`` 0; ``specialize.py`` sets it so for such Params).
         swing_reflexes: searching and the levator reflex compiled in (``None``/``True``) or out
@@ -332,6 +336,7 @@ class Config:
     terrain: tuple = ()
     rule_edges: tuple | None = None
     motivation_connections: tuple | None = None
+    motivation_weights: tuple | None = None
     rule6: bool | None = None
     swing_reflexes: bool | None = None
     pep_jitter: bool | None = None
@@ -354,6 +359,13 @@ class Config:
             and max(e[1:]) < 6 for e in self.rule_edges
         ):  # fmt: skip
             raise ValueError("Config.rule_edges must be (rule, sender, receiver) triples")
+        if self.motivation_weights is not None and (
+            self.motivation_connections is None
+            or len(self.motivation_weights) != len(self.motivation_connections)
+        ):
+            raise ValueError(
+                "Config.motivation_weights needs motivation_connections of the same length"
+            )
 
     @property
     def n_steps(self) -> int:
