@@ -31,6 +31,30 @@ Coupling strength does not close the gap: ``sweeps/random_start_scan.py`` (H200,
 (82 %: 0.4 m/s 97 %, 0.5 m/s 88 %, 0.6 m/s 77 %, 0.75 m/s 66 %); ``tuned`` itself scored 73 %.
 Slow runs sit for many steps in a period-2 pattern (the left–right phase alternating by
 0.2–0.3 cycles from one L1 step to the next) or drift slowly (≈ 0.01 cycle per step).
+
+What makes them slow (``sweeps/random_start_levers.py``, 2026-12-14, H200 and CPU;
+``results/scenarios/random-start/levers_*.json``; the PEP-threshold shift at every lift-off
+says which rule triggered it): the rules act only as captures. In the stable pattern every
+middle and hind lift-off is triggered by the ipsilateral rule 2/3 shift (99–100 %); in the slow
+runs 17–46 % of them happen at the leg's own PEP, a missed capture after which the leg drifts
+at its own (different) natural period until it falls into the capture range again. At 0.6 and
+0.75 m/s the front legs are not captured ipsilaterally (≤ 1 % of their lift-offs): they lift at
+their own PEP or on the 2–3 cm contralateral rule 2/3 pulse, so the left–right phase has no
+restoring force over a band and drifts; at 0.6 m/s 28 of the 68
+slow ``tuned`` runs of that scan had matched their final pattern for 3 steps within 5 steps and
+then left it again. Timing levers do not change this: rule 2's delay 0.15–0.37 s or
+``min(0.25, k/v)`` s gave 58–76 % (0.27 s, the seed's, 72 %), the minimum swing time 0.15–0.2
+s 74 %, channel time constant 5–50 ms 72 %, rule 1's stance part (seed −0.05 m) 55 %.
+Widening the captures does: rule 3's ipsilateral window 0.03 → 0.05 m (Hector's
+``active_distance``) 83.4 %, plus Hector's further rule-1 edges (middle → hind −0.13 m, front →
+middle −0.065 m) and its 0.2 s minimum swing 90.1 %, plus rule 2 contralateral 0.02 → 0.04 m and
+contralateral rule 3 off above 0.3 m/s (as neuroWalknet's 3c) 96.3 % (0.4 m/s 98.8 %, 0.5 m/s
+95.6 %, 0.6 m/s 94.8 %, 0.75 m/s 96.0 %; 96.3 % on independent draws), all on these 1,000
+draws, with every ``tests/test_continuum.py`` check passing and 75 of the 81 disturbances back
+within 3 steps. In the slow rest (diagnosed with a 0.06 m window, 96.8 %) the right side
+mostly approaches its final phase at ≈ 0.03–0.04 cycle per step and needs 6–8 steps; no
+variant tried reached 99 %. Faster motivation units (leg τ 10 ms or
+sensor gain 4) also speed convergence (86 %) but lose the tripod (TCS 0.5–0.6 at 0.75 m/s).
 """
 
 from __future__ import annotations
