@@ -29,6 +29,11 @@ Measured (full version, 81 disturbances of L1, L2, L3 at 0.4, 0.5, 0.75 m/s, 4 a
 the held swings of every leg and the forward pushes of L1 end, within 1–2 steps, in a stable
 pattern other than the undisturbed one (``steps_to_any_stable``); at 0.5 m/s the held swings of
 L1 and L3 need 4 and 8 steps; at 0.75 m/s two backward pushes need 4 steps.
+
+The 0.4 m/s misses are not slow recoveries: at 0.4 m/s ``tuned`` has several stable patterns.
+From 128 of the random-start scenario's starts at 0.4 m/s (``random_start.run_batch``, 30 s,
+2026-12-14) every run ends in a stable pattern, with R1's swing onset at phase ≈ 0.32 (43 runs),
+≈ 0.5 (50) or ≈ 0.67 (35) of L1's cycle: a disturbance can move the walk from one to another.
 """
 
 from __future__ import annotations
