@@ -1,7 +1,9 @@
 """``walknet fit``: run a fit problem and write its outputs (DESIGN §6.1, §7).
 
 ``DIR/fit.json`` has the keys ``target``, ``fitted_params``, ``target_stats``, ``fitted_stats``
-(the hard controller's ``gait.summarize`` at the fitted values, DESIGN §6.1 names),
+(the hard controller's ``gait.summarize`` at the fitted values, DESIGN §6.1 names: one 20-s run
+per velocity with PRNG key 0, one sample of a noisy model; the stick target also has
+``fitted_stats_heldout``, the means over held-out noise seeds, its check),
 ``loss_history`` (best loss so far of the best start, per step), plus ``initial_stats``,
 ``fitted_stats_soft``, ``loss_history_all`` (S starts), ``wall_s``, ``settings``; targets with a
 hard stage (fly, stick) also ``relaxed_params`` / ``relaxed_stats_hard`` (the relaxed fit's best values
@@ -113,9 +115,12 @@ def hard_stage(
     return np.asarray(best["theta"]), info | {"runs": runs, "best_start": best["start"]}
 
 
-def plot(result: fit.FitResult, problem, before, after, stats, path: Path, hard=None) -> None:
+def plot(
+    result: fit.FitResult, problem, before, after, stats, path: Path, hard=None, heldout=None
+) -> None:
     """loss.png and before_after.png (``stats``: (before, after) statistics dicts; ``hard``: the
-    hard stage's info, drawn as a third panel)."""
+    hard stage's info, drawn as a third panel; ``heldout``: the stick target's statistics on
+    held-out noise seeds, drawn beside the one-run values)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -163,9 +168,17 @@ def plot(result: fit.FitResult, problem, before, after, stats, path: Path, hard=
     b, a_ = stats
     x = np.arange(len(keys))
     tgt = [np.mean(problem.targets[k]) for k in keys]
-    ax[2].bar(x - 0.27, tgt, 0.27, label="target", color="k")
-    ax[2].bar(x, [b.get(k, np.nan) for k in keys], 0.27, label="before")
-    ax[2].bar(x + 0.27, [a_.get(k, np.nan) for k in keys], 0.27, label="after")
+    one = "one 20-s run per velocity, PRNG key 0"
+    bars = [(tgt, "target"), ([b.get(k, np.nan) for k in keys], f"before ({one})")]
+    bars.append(([a_.get(k, np.nan) for k in keys], f"after ({one})"))
+    if heldout:  # a noisy model: one run per velocity is one sample; the held-out mean beside it
+        n, dur = len(fit_targets.STICK_HELDOUT_KEYS), fit_targets.STICK_HELDOUT_DURATION
+        label = f"after (mean of {n} held-out noise seeds × {dur:g} s)"
+        bars.append(([heldout.get(k, np.nan) for k in keys], label))
+    width = 0.8 / len(bars)
+    for i, (values, label) in enumerate(bars):
+        kw = {"color": "k"} if label == "target" else {}
+        ax[2].bar(x + (i - (len(bars) - 1) / 2) * width, values, width, label=label, **kw)
     ax[2].set_xticks(x, keys, rotation=30, ha="right", fontsize=8)
     ax[2].legend(fontsize=8)
     ax[2].set_title("statistics (hard controller, gait.py)")
@@ -238,7 +251,9 @@ def run(
         return _merge(hard_list)
 
     fitted, initial = summary(after[0]), summary(before[0])
-    plot(result, problem, before, after, (initial, fitted), out, hard)
+    # Noisy model: the check on noise seeds the fit never saw (also drawn in before_after.png).
+    heldout = fit_targets.stick_heldout(problem, theta) if problem.name == "stick" else None
+    plot(result, problem, before, after, (initial, fitted), out, hard, heldout)
     params = {
         s.name: {"value": float(v), "unit": s.unit, "bounds": [s.lo, s.hi], "path": s.path}
         | ({"index": s.index} if s.index is not None else {})
@@ -268,8 +283,8 @@ def run(
         "settings": dataclasses.asdict(cfg)
         | {"starts": starts, "problem_options": dict(problem_options or {})},
     }
-    if problem.name == "stick":  # noisy model: the check on noise seeds the fit never saw
-        doc["fitted_stats_heldout"] = fit_targets.stick_heldout(problem, theta)
+    if heldout is not None:
+        doc["fitted_stats_heldout"] = heldout
         doc["heldout"] = {
             "keys": list(fit_targets.STICK_HELDOUT_KEYS),
             "duration_s": fit_targets.STICK_HELDOUT_DURATION,
