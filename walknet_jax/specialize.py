@@ -9,8 +9,9 @@ Three parts of the controller cost every step whether or not they can act:
   is 0 (the presets); ``Config.rule6 = False`` compiles it out;
 * the motivation network's ``W @ o``: dense 34 × 34 per configuration, of which the presets
   use 104 weights (at most 4 per unit); ``Config.motivation_connections`` sums only those, and
-  where the whole batch has the same weights (a sweep that does not vary them),
-  ``Config.motivation_weights`` makes them constants: one matrix product over the batch;
+  where the whole batch has the same weights (a sweep that does not vary them) and JAX runs
+  on the CPU, ``Config.motivation_weights`` makes them constants: one matrix product over the
+  batch;
 * searching and the levator reflex (``swing_reflexes.py``): off exactly when both gains are 0
   (the presets); ``Config.swing_reflexes = False`` compiles them out;
 * the step-to-step PEP jitter (``pep.jitter``, a PRNG draw every step): off exactly when
@@ -105,7 +106,11 @@ def specialize(params: Params, cfg: Config) -> Config:
         changes["rule_edges"] = channels.edges_for(params.rules)
     if cfg.motivation_connections is None:
         changes["motivation_connections"] = motivation.connections_of(params.motivation.weights)
-        if cfg.motivation_weights is None:
+        # CPU only. On an H100 the kinematic closed loop with both CPU changes of 2026-12-14
+        # (this product and the kinematic body's support test) ran 15-27 % slower than before
+        # (results/benchmarks.md); the product, a matrix kernel of its own in every step, is
+        # the likelier cause (not measured alone), so the GPU keeps the gathered sum.
+        if cfg.motivation_weights is None and jax.default_backend() == "cpu":
             changes["motivation_weights"] = motivation.weights_at(
                 params.motivation.weights, changes["motivation_connections"]
             )

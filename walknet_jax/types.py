@@ -314,7 +314,7 @@ class Config:
         motivation_weights: ``None``, or the weights of ``motivation_connections`` (one float
             each, same order) where every configuration of the batch has the same network:
             ``W @ o`` is then a product with a constant matrix (a single matrix product over
-            the batch; set by ``specialize.py``).
+            the batch; set by ``specialize.py`` on the CPU backend).
         rule6: rule 6 compiled in (``None``/``True``) or out (``False``, valid only with
             ``Rule6Params.gain`` 0; ``specialize.py`` sets it so for such Params).
         swing_reflexes: searching and the levator reflex compiled in (``None``/``True``) or out
