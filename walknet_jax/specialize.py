@@ -107,7 +107,7 @@ def specialize(params: Params, cfg: Config) -> Config:
     if cfg.motivation_connections is None:
         changes["motivation_connections"] = motivation.connections_of(params.motivation.weights)
         # CPU only. On an H100 the kinematic closed loop with both CPU changes of 2026-12-14
-        # (this product and the kinematic body's support test) ran 15-27 % slower than before
+        # (this product and the kinematic body's support test) ran 14-27 % slower than before
         # (results/benchmarks.md); the product, a matrix kernel of its own in every step, is
         # the likelier cause (not measured alone), so the GPU keeps the gathered sum.
         if cfg.motivation_weights is None and jax.default_backend() == "cpu":
