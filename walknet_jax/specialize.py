@@ -105,14 +105,15 @@ def specialize(params: Params, cfg: Config) -> Config:
     if cfg.rule_edges is None:
         changes["rule_edges"] = channels.edges_for(params.rules)
     if cfg.motivation_connections is None:
-        changes["motivation_connections"] = motivation.connections_of(params.motivation.weights)
+        weights = np.asarray(params.motivation.weights)  # one host copy for both reads
+        changes["motivation_connections"] = motivation.connections_of(weights)
         # CPU only. On an H100 the kinematic closed loop with both CPU changes of 2026-12-14
         # (this product and the kinematic body's support test) ran 14-27 % slower than before
         # (results/benchmarks.md); the product, a matrix kernel of its own in every step, is
         # the likelier cause (not measured alone), so the GPU keeps the gathered sum.
         if cfg.motivation_weights is None and jax.default_backend() == "cpu":
             changes["motivation_weights"] = motivation.weights_at(
-                params.motivation.weights, changes["motivation_connections"]
+                weights, changes["motivation_connections"]
             )
     if cfg.rule6 is None and not np.any(np.asarray(params.rule6.gain) != 0):
         changes["rule6"] = False
