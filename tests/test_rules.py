@@ -154,6 +154,21 @@ def test_rule3_displacements_and_topology(seed_params):
     assert np.all(np.asarray(swinging) == 0)
 
 
+def test_contralateral_rule3_off_above_its_speed_limit(seed_params):
+    # tuned_coupled: contralateral rule 3 only up to 0.3 m/s (neuroWalknet's 3c); ipsi stays.
+    limited = seed_params.replace(
+        rules=seed_params.rules.replace(r3_contra_max_speed=jnp.float32(0.3))
+    )
+    for v, on in [(0.2, True), (0.3, True), (0.5, False)]:
+        contra = _rule3_at(limited, v, -0.01, "contra")
+        assert contra[I("L1"), I("R1")] == pytest.approx(0.03 if on else 0.0)
+        assert contra[I("R3"), I("L3")] == pytest.approx(0.01 if on else 0.0)
+        unlimited = _rule3_at(seed_params, v, -0.01, "contra")
+        assert unlimited[I("L1"), I("R1")] == pytest.approx(0.03)
+        ipsi = _rule3_at(limited, v, -0.01, "ipsi")
+        assert ipsi[I("L1"), I("L2")] == pytest.approx(0.125)
+
+
 def test_rule_topologies(seed_params):
     r = seed_params.rules
     np.testing.assert_array_equal(np.asarray(r.r1_swing_shift) != 0, legs.IPSI_POST_TO_ANT > 0)

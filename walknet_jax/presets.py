@@ -13,13 +13,14 @@ from walknet_jax import legs, motivation, rule6
 from walknet_jax import swing_reflexes as reflexes
 from walknet_jax import types as T
 
-PRESETS = ("seed2013", "hector2021", "tuned", "tuned_mjx")
+PRESETS = ("seed2013", "hector2021", "tuned", "tuned_coupled", "tuned_mjx")
 DEFAULT_PRESET = "tuned"
 #: Velocity range (m/s) over which each preset is meant to be swept (README, CLI defaults).
 VELOCITY_RANGE = {
     "seed2013": (0.05, 0.6),
     "hector2021": (0.05, 0.6),
     "tuned": (0.05, 0.75),
+    "tuned_coupled": (0.05, 0.75),
     "tuned_mjx": (0.05, 0.75),
 }
 
@@ -50,6 +51,7 @@ def _rules_seed2013() -> dict:
         r3_contra_linear=np.array([0.5, 0.5]),
         r3_window=np.array([0.03, 0.03]),
         r3_window_placement=np.array(0.0),
+        r3_contra_max_speed=np.array(1e3),  # no limit
         r4_weight=legs.IPSI_ANT_TO_POST.copy(),
         r4_max_offset=np.array(0.05),
         # Rule 5: the seed gives no constant; 5 mm of PEP shift per unit of relative load excess.
@@ -243,6 +245,45 @@ def tuned(velocity: float = 0.3) -> T.Params:
     return T.as_array_tree(params.replace(rules=rules))
 
 
+def tuned_coupled(velocity: float = 0.3) -> T.Params:
+    """``tuned`` with stronger and wider coordination couplings: converges from random starts.
+
+    From random leg configurations ``tuned`` reaches its stable pattern within 5 steps in only
+    73 % of runs (scenario ``random-start``): its rules act as narrow captures, and the left-right
+    phase has almost no restoring force near anti-phase. Six changes, each from the literature
+    or the public Hector code, chosen by ``sweeps/random_start_levers.py`` (scored on random
+    starts, validated on independent draws with every ``tests/test_continuum.py`` check):
+
+    * rule 1 between every intrasegmental pair, the middle legs too (−0.13 m while the partner
+      swings; Cruse et al. 1995 let rules 1 and 2 act between all contralateral neighbours,
+      Dürr 2005 J Exp Biol 208:2253 measured rule 1 there);
+    * Hector's further rule-1 edges, middle → hind −0.13 m and front → middle −0.065 m
+      (reference notes §1.4);
+    * rule 3's ipsilateral window 0.03 → 0.07 m (Hector's ``active_distance`` is 0.05 m);
+    * rule 2's contralateral shift 0.02 → 0.05 m;
+    * contralateral rule 3 only up to 0.3 m/s (neuroWalknet switches its rule 3c off at speed);
+    * a 0.2 s minimum swing (Hector's).
+
+    Everything else is ``tuned``. The middle-leg influence's trigger window is rule 3's
+    ipsilateral window, so it widens with it.
+    """
+    params = tuned(velocity)
+    r = params.rules
+    contra = np.asarray(legs.CONTRA)
+    ant_post = np.asarray(legs.IPSI_ANT_TO_POST)
+    r1 = -0.20 * legs.IPSI_POST_TO_ANT - 0.13 * contra
+    r1 = r1 - ant_post * np.array([0.065, 0.13, 0.0])[legs.SEGMENT][:, None]
+    r2 = np.where(contra > 0, 0.05, np.asarray(r.r2_shift))
+    rules = r.replace(
+        r1_swing_shift=r1,
+        r2_shift=r2,
+        r3_window=np.array([0.07, np.asarray(r.r3_window)[1]]),
+        r3_contra_max_speed=np.array(0.3),
+    )
+    motivation = params.motivation.replace(min_swing_time=np.array(0.2))
+    return T.as_array_tree(params.replace(rules=rules, motivation=motivation))
+
+
 def tuned_mjx(velocity: float = 0.3) -> T.Params:
     """The first tuned preset (``_tuned_2013``, without ``tuned``'s rule-2 change) for the MJX
     (physics) body; all MJX results in ``results/`` use it. Every difference from it:
@@ -267,6 +308,7 @@ def get_preset(name: str, velocity: float | None = None) -> T.Params:
         "seed2013": seed2013,
         "hector2021": hector2021,
         "tuned": tuned,
+        "tuned_coupled": tuned_coupled,
         "tuned_mjx": tuned_mjx,
     }
     if name not in makers:

@@ -124,6 +124,7 @@ def rule3_activity(swinging, foot_x, pep_x, aep_x, direction, v, rules: RulePara
 
     ipsi = in_window(thr_ipsi, rules.r3_window[0])
     contra = in_window(thr_contra, rules.r3_window[1])
+    contra = jnp.where(v <= rules.r3_contra_max_speed, contra, 0.0)  # off at speed (3c)
     return ipsi, contra, 1.0 - swinging
 
 

@@ -43,6 +43,7 @@ RANGES = {
     "motivation.min_swing_time": (0.0, 10.0, "s"),
     "stance.body_height": (0.01, 1.0, "m"),
     "rules.r3_window_placement": (0.0, 1.0, "1"),
+    "rules.r3_contra_max_speed": (0.0, math.inf, "m/s"),
 }
 _PATH = re.compile(r"^([A-Za-z_][\w.]*?)(?:\[(\s*\d+\s*(?:,\s*\d+\s*)*)\])?$")
 

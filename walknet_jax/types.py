@@ -86,6 +86,8 @@ class RuleParams(PyTreeNode):
         r3_contra_linear: (2,) ``thr_contra = L·(c0 + c1 v)`` (seed: 0.5, 0.5).
         r3_window: (2,) window width ipsi, contra, m (seed: 0.03, 0.03).
         r3_window_placement: () 0: window [thr − w, thr]; 1: [thr, thr + w] (DESIGN §4.3).
+        r3_contra_max_speed: () contralateral rule 3 acts only while the rule velocity is at
+            most this, m/s (seed: no limit, 1e3; neuroWalknet switches its rule 3c off at speed).
         r4_weight: (6, 6) Target-net edges (ipsi ant→post), dimensionless.
         r4_max_offset: () largest AEP displacement rule 4 may cause, m.
         r5_pep_gain: () PEP shift per unit of relative load excess (< 0 shifts back), m.
@@ -127,6 +129,7 @@ class RuleParams(PyTreeNode):
     r3_contra_linear: Array
     r3_window: Array
     r3_window_placement: Array
+    r3_contra_max_speed: Array
     r4_weight: Array
     r4_max_offset: Array
     r5_pep_gain: Array
