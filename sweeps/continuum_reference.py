@@ -4,7 +4,7 @@ For every preset: 16 velocities over its range × 4 start postures × 60 s (firs
 Writes ``results/continuum/<preset>/summary.csv`` and figures, and
 ``results/continuum/presets.md``: the acceptance numbers of all presets side by side.
 
-Usage: python sweeps/continuum_reference.py [--presets seed2013,tuned,hector2021] [--out DIR]
+Usage: python sweeps/continuum_reference.py [--presets seed2013,tuned,tuned_coupled,hector2021] [--out DIR]
 """
 
 import argparse
@@ -15,7 +15,7 @@ import numpy as np
 from walknet_jax import cli, presets
 
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-parser.add_argument("--presets", default="seed2013,tuned,hector2021")
+parser.add_argument("--presets", default="seed2013,tuned,tuned_coupled,hector2021")
 parser.add_argument("--out", default="results/continuum")
 args = parser.parse_args()
 

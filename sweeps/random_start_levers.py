@@ -22,8 +22,9 @@ velocity; no controller change) and is scored, in the same process, by
 
 ``--diagnose`` also writes, for the listed variants, every run's per-step L1 patterns and the
 PEP-threshold shift at every lift-off (``<out>.diag.npz``: which rule triggered each lift-off).
-``--variants`` takes a ';'-separated list of ``VARIANTS`` names, ``all`` (the single levers) or
-``grid`` (the ``H:`` Hector-derived grid). Results: ``results/scenarios/random-start/levers_*.json``.
+``--variants`` takes a ';'-separated list of ``VARIANTS`` names, ``all`` (the single levers),
+``grid`` (the ``H:`` Hector-derived grid) or ``near`` (the ``N:`` probes on its best point).
+Results: ``results/scenarios/random-start/levers_*.json``.
 
 Usage (GPU, or one CPU core: the kinematic body runs 256 starts × 30 s in ≈ 6 s there):
     python sweeps/random_start_levers.py --runs 512 --out levers.json [--disturbance]
@@ -312,6 +313,79 @@ for _name, _f in {
     VARIANTS[f"BEST+{_name}"] = (chain(BEST, _f), "probe on the best grid point")
 
 
+def r3c_segment(front, middle, hind):
+    """Contralateral rule-3 displacements per segment (m; seed 0.03 / 0 / 0.01), at all speeds."""
+    contra = CONTRA * np.array([front, middle, hind], np.float32)[SEG][:, None]
+    return lambda p: _rules(p, r3_shift=p.rules.r3_shift * (1.0 - CONTRA) + contra)
+
+
+#: Contralateral coupling near anti-phase (session of 2026-12-14): in ``BEST``'s slow rest the
+#: whole right side sits 0.05-0.12 cycles off its final phase and drifts back at 0.01-0.04
+#: cycles per step, i.e. left-right coupling is nearly neutral over a band around anti-phase.
+#: Probes: contralateral rule 3 kept at every speed (seed) with larger displacements or window,
+#: a middle-leg contralateral rule 3, rule 1 between the middle legs, wider ipsi windows.
+for _w in (0.05, 0.06):
+    _best = chain(r3_window(_w), hector_r1_extra(), contra_scale(r2=2.0), min_swing(0.2))
+    _n = f"N:w={_w}"
+    for _k in (1.0, 2.0, 3.0):
+        for _cw in (0.03, 0.06):
+            VARIANTS[f"{_n},r3c=seed*{_k},cw={_cw}"] = (
+                chain(_best, r3c_segment(0.03 * _k, 0.0, 0.01 * _k), r3_window(_w, _cw)),
+                "contralateral rule 3 at every speed",
+            )
+    VARIANTS[f"{_n},r3c=.03/.03/.01"] = (
+        chain(_best, r3c_segment(0.03, 0.03, 0.01)),
+        "middle-leg contralateral rule 3",
+    )
+    VARIANTS[f"{_n},r3c_off>0.3,r1c_middle"] = (
+        chain(_best, r3c_off_above(0.3), middle_r1_contra()),
+        "probe",
+    )
+    VARIANTS[f"{_n},r3c_off>0.3,r1c_middle=-0.065"] = (
+        chain(_best, r3c_off_above(0.3), middle_r1_contra(-0.065)),
+        "probe",
+    )
+    VARIANTS[f"{_n},r3c_off>0.3,tau_leg=0.015"] = (
+        chain(_best, r3c_off_above(0.3), tau_leg(0.015)),
+        "probe",
+    )
+for _w in (0.07, 0.08):
+    VARIANTS[f"N:w={_w},r3c_off>0.3"] = (
+        chain(r3_window(_w), hector_r1_extra(), contra_scale(r2=2.0), min_swing(0.2),
+              r3c_off_above(0.3)),
+        "wider ipsilateral rule-3 window",
+    )  # fmt: skip
+
+
+#: Rule 1 between the middle legs too: Cruse et al. (1995) let rules 1 and 2 act between every
+#: intrasegmental pair (Dürr 2005, J Exp Biol 208:2253, Fig. 2A; rule 1's measured efficacy
+#: 29-65 % contralaterally). ``M:`` is the ``N:`` winner's neighbourhood.
+for _w in (0.06, 0.07, 0.08, 0.1):
+    for _r1m in (-0.10, -0.13, -0.16):
+        for _r2c in (1.5, 2.0, 2.5):
+            VARIANTS[f"M:w={_w},r1m={_r1m},r2c={_r2c}"] = (
+                chain(r3_window(_w), hector_r1_extra(), contra_scale(r2=_r2c), min_swing(0.2),
+                      r3c_off_above(0.3), middle_r1_contra(_r1m)),
+                "Cruse et al. 1995 rule 1 at every intrasegmental pair",
+            )  # fmt: skip
+    for _r2c in (3.0,):
+        VARIANTS[f"M:w={_w},r1m=-0.13,r2c={_r2c}"] = (
+            chain(r3_window(_w), hector_r1_extra(), contra_scale(r2=_r2c), min_swing(0.2),
+                  r3c_off_above(0.3), middle_r1_contra(-0.13)),
+            "Cruse et al. 1995 rule 1 at every intrasegmental pair",
+        )  # fmt: skip
+    VARIANTS[f"M:w={_w},r1m=-0.13,r2c=2.5,tau_leg=0.015"] = (
+        chain(r3_window(_w), hector_r1_extra(), contra_scale(r2=2.5), min_swing(0.2),
+              r3c_off_above(0.3), middle_r1_contra(-0.13), tau_leg(0.015)),
+        "probe",
+    )  # fmt: skip
+    VARIANTS[f"M:w={_w},r1m=-0.13,r2c=2.0,r3c=kept"] = (
+        chain(r3_window(_w), hector_r1_extra(), contra_scale(r2=2.0), min_swing(0.2),
+              middle_r1_contra(-0.13)),
+        "Cruse et al. 1995 rule 1 at every intrasegmental pair",
+    )  # fmt: skip
+
+
 def steps_of(swinging: np.ndarray) -> int:
     r = pattern.steps_to_convergence(swinging.astype(float), Config().ctrl_dt, 0)
     return -1 if r["steps"] is None else int(r["steps"])
@@ -492,9 +566,12 @@ def main(argv=None) -> None:
     ap.add_argument("--workers", type=int, default=max(mp.cpu_count() - 1, 1))
     ap.add_argument("--out", required=True, help="JSON output")
     args = ap.parse_args(argv)
-    single = [n for n in VARIANTS if not n.startswith(("H:", "BEST+"))]
+    single = [n for n in VARIANTS if not n.startswith(("H:", "BEST+", "N:"))]
     grid = [n for n in VARIANTS if n.startswith("H:")]
-    names = {"all": single, "grid": grid}.get(args.variants) or args.variants.split(";")
+    near = ["tuned", "H:w=0.05,r2c=2.0,r3c=off>0.3,ms=0.2"] + [n for n in VARIANTS if n[:2] == "N:"]
+    middle = [n for n in VARIANTS if n[:2] == "M:"]
+    names = {"all": single, "grid": grid, "near": near, "middle": middle}.get(args.variants)
+    names = names or args.variants.split(";")
     diagnose = [d for d in args.diagnose.split(";") if d]
     base, cfg = presets.get_preset("tuned"), Config(duration=rs.DURATION)
     velocity = np.resize(np.repeat(rs.VELOCITIES, -(-args.runs // len(rs.VELOCITIES))), args.runs)

@@ -27,9 +27,10 @@ def _continuum(preset):
     return summary, record
 
 
-@pytest.fixture(scope="module")
-def tuned():
-    return _continuum("tuned")
+@pytest.fixture(scope="module", params=["tuned", "tuned_coupled"])
+def tuned(request):
+    """The default preset and ``tuned_coupled``: the same asserts for both."""
+    return _continuum(request.param)
 
 
 def _at(summary, index):

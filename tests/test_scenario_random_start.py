@@ -1,9 +1,9 @@
 """Scenario ``random-start`` (issue 8 scenario 5): convergence from random leg configurations.
 
-Quick version: 64 random starts of ``tuned`` (16 at each of 0.4, 0.5, 0.6, 0.75 m/s), 30 s each.
-The issue's target (≥ 99 % stable within 5 steps) is not met by ``tuned``: the contralateral
-coupling pulls the two sides into their final phase relation only over several more steps (the
-full 1,000-run version is in ``results/scenarios/random-start``); that target is a strict xfail.
+Quick version: 64 random starts (16 at each of 0.4, 0.5, 0.6, 0.75 m/s, 30 s each), the same
+draws for ``tuned_coupled`` (judged) and ``tuned``. The issue's target (≥ 99 % stable within 5
+steps) needs the full 4,000-run version (slow test): ``tuned_coupled`` reaches 98.75 %
+(95 % interval 98.4-99.1 %), ``tuned`` 72.8 %; the 99 % target is a strict xfail there.
 """
 
 import numpy as np
@@ -37,15 +37,42 @@ def test_every_random_start_converges_to_a_stable_pattern(result):
         assert result.metrics["default_start_stable"][f"{v}"]
 
 
-def test_most_random_starts_converge_within_five_steps(result):
-    # Measured in the full 1,000-run version: 0.728 (median 3–5 steps by velocity).
-    assert result.metrics["fraction_within_5_steps"] >= 0.5
+def test_coupled_preset_converges_within_five_steps_far_more_often_than_tuned(result):
+    # Full version (4,000 runs): tuned_coupled 0.9875, tuned 0.728.
+    m = result.metrics
+    assert m["preset"] == "tuned_coupled" and m["compare"]["preset"] == "tuned"
+    assert m["fraction_within_5_steps"] >= 0.95
+    assert 0.5 <= m["compare"]["fraction_within_5_steps"] <= 0.9
+    assert m["fraction_within_5_steps"] - m["compare"]["fraction_within_5_steps"] >= 0.1
+    lo, hi = m["fraction_within_5_steps_95ci"]
+    assert lo <= m["fraction_within_5_steps"] <= hi
 
 
-@pytest.mark.xfail(strict=True, reason="tuned: ~73 % (not 99 %) stable within 5 steps")
-def test_ninety_nine_percent_within_five_steps(result):
-    assert result.metrics["fraction_within_5_steps"] >= random_start.MIN_FRACTION
-    assert result.passed
+def test_quick_version_is_not_a_verdict(result):
+    # 64 runs cannot resolve a 99 % claim, whatever they show.
+    assert not result.metrics["judged"] and not result.passed
+
+
+@pytest.fixture(scope="module")
+def full(tmp_path_factory):
+    return scenarios.run("random-start", tmp_path_factory.mktemp("rs_full"), quick=False)
+
+
+@pytest.mark.slow
+def test_full_version_coupled_within_five_steps_in_98_percent(full):
+    m = full.metrics
+    assert m["runs"] == random_start.N_FULL and m["judged"]
+    assert m["fraction_within_5_steps"] >= 0.98
+    assert m["fraction_within_10_steps"] >= 0.999
+    assert m["fraction_stable_by_end"] >= 0.999
+    assert m["compare"]["fraction_within_5_steps"] <= 0.8
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="tuned_coupled: 98.75 % (not 99 %) within 5 steps")
+def test_full_version_ninety_nine_percent_within_five_steps(full):
+    assert full.metrics["fraction_within_5_steps"] >= random_start.MIN_FRACTION
+    assert full.passed
 
 
 def test_histogram_written(result):

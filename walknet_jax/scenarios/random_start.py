@@ -4,7 +4,8 @@ Seed Sect. 4: Walknet shows "converging to a stable walking pattern when startin
 leg configurations" (Kindermann 2002). Claim judged here: from random initial leg
 configurations, at least 99 % of the runs are in their stable pattern within 5 steps.
 
-A random start (one PRNG key per run, kinematic body, preset ``tuned``):
+A random start (one PRNG key per run, kinematic body; the same draws for the judged preset
+``tuned_coupled`` and for the default ``tuned``):
 
 * every foot at a uniformly random position along its stance, ``start_phase`` in
   ``[−PHASE_BEYOND, 1 + PHASE_BEYOND]`` (0 = AEP, 1 = PEP; beyond both ends of the stance);
@@ -16,15 +17,35 @@ Convergence is counted by ``pattern.steps_to_convergence`` on leg L1 (definition
 doc: the last 3 steps define the final pattern; converged from step n on when step n and every
 later step match it, phases within 0.1 cycles and period within 15 %), so any stable attractor
 counts, not only the one reached from the default start. Velocities are 0.4–0.75 m/s, where
-``tuned`` walks in a periodic pattern from its default start; at 0.3 m/s even the default start
-never settles into a repeating pattern (`pattern` finds no stable final pattern), so the claim is
-not defined there (0.2 m/s does settle; ``default_start_stable`` reports each velocity).
+both presets walk in a periodic pattern from their default start (``tuned`` does not settle at
+0.3 m/s, ``tuned_coupled`` not at 0.2 m/s; ``default_start_stable`` reports each velocity). A
+99 % claim needs many runs: the verdict (``passed``) is given only for ≥ 1,000 runs, with the
+Wilson 95 % interval of the fraction.
 
-Measured (full version, 1,000 runs): 72.8 % stable within 5 steps (0.4 m/s 91 %, 0.5 m/s 87 %,
-0.6 m/s 52 %, 0.75 m/s 61 %), 88.5 % within 10, 99.5 % stable by the end of the 30 s, 0.2 %
-flagged a fall; the slow part is the phase between the two sides.
+Measured (full version, 4,000 runs, 2026-12-14): ``tuned_coupled`` 98.75 % stable within 5
+steps (95 % interval 98.4–99.1 %; 0.4 m/s 98.4 %, 0.5 m/s 99.6 %, 0.6 m/s 98.8 %, 0.75 m/s
+98.2 %), 99.98 % within 10, all stable by the end of the 30 s; ``tuned`` on the same draws
+72.8 % (88.5 % within 10). The claim (≥ 99 %) is not met, narrowly. What is left: the whole
+right side 0.1 cycles off its final phase and drifting back at 0.01–0.02 cycles per step (at
+0.75 m/s the left-right phase has no restoring force within about ±0.1 of anti-phase: the
+partners' swings do not overlap, so rule 1 is silent, and the contralateral rule-2 window
+comes after the lagging leg's lift-off), or a hind leg skipping steps for a few cycles. About
+0.2 % of the starts are flagged as falls in their first half second (most legs at or beyond
+their PEP lift together); they walk on and most converge in time.
 
-Coupling strength does not close the gap: ``sweeps/random_start_scan.py`` (H200, 2026-12-13;
+How ``tuned_coupled`` was found (``sweeps/random_start_levers.py``, 2026-12-14, CPU;
+``results/scenarios/random-start/levers_coupled_cpu.json``): on the best point of the earlier
+scan (96.3 %, below), rule 1 between the middle legs (Cruse et al. 1995: rules 1 and 2 act
+between every intrasegmental pair) raised convergence to 97.5-99.0 % on these draws, and a wider
+ipsilateral rule-3 window (0.07 m) and contralateral rule 2 at 0.05 m to 99.2 % (independent
+draws 98.5-98.9 %), with every ``tests/test_continuum.py`` check passing and 75 of the 81
+disturbances back within 3 steps (``tuned``: 72). Kept out: contralateral rule 3 at every speed
+(85-91 %: better at 0.5 and 0.75 m/s, worse at 0.4 and 0.6), a faster leg motivation unit
+(τ 15 ms: 99.2-99.7 %, but the tripod's TCS drops to 0.68 < 0.7 and only 62-70 disturbances
+recover), a window of 0.08-0.1 m (no better).
+
+Earlier scans, on ``tuned``. Coupling strength alone does not close the gap:
+``sweeps/random_start_scan.py`` (H200, 2026-12-13;
 ``results/scenarios/random-start/contra_scan.json``) scaled the contralateral shifts of rules 1,
 2 and 3 by 0–3 and rule 2's ipsilateral shift by 0.7 or 1 (128 variants × 256 of these starts):
 42–82 % within 5 steps, best with rule 3 contralateral off and rule 2 contralateral doubled
@@ -80,7 +101,12 @@ MAX_LIFT = 0.06  # m: largest foot height of a leg that starts in swing
 MAX_STEPS = 5  # the claim: stable within this many steps
 MIN_FRACTION = 0.99  # the claim: of the runs
 DURATION = 30.0  # s
-N_FULL, N_QUICK = 1000, 64
+N_FULL, N_QUICK = 4000, 64
+#: Fewer runs cannot resolve a 99 % claim (64 of 64 converging: 95 % interval 94-100 %), so the
+#: quick version reports its numbers but never passes.
+MIN_RUNS_TO_JUDGE = 1000
+PRESET = "tuned_coupled"  # judged
+COMPARE = "tuned"  # the default preset, on the same draws
 
 
 def random_start(params: Params, cfg: Config, key: jax.Array):
@@ -142,57 +168,41 @@ def analyse(swinging, dt, velocity) -> dict:
     }
 
 
-def histogram(steps, velocity, path) -> Figure:
-    """Histogram of steps to convergence per velocity (runs never converged at the right)."""
+def histogram(steps, velocity, path, compare_steps=None) -> Figure:
+    """Histogram of steps to convergence per velocity (runs never converged at the right), for
+    ``PRESET``; ``compare_steps`` (``COMPARE``'s runs) drawn as an outline."""
     fig = Figure(figsize=(7.0, 4.0), layout="constrained")
     ax = fig.add_subplot()
-    top = int(max(steps.max(), MAX_STEPS)) + 2
+    every = steps if compare_steps is None else np.concatenate([steps, compare_steps])
+    top = int(max(every.max(), MAX_STEPS)) + 2
     edges = np.arange(0.5, top + 1.5)
     data = [np.where(steps[velocity == v] < 0, top, steps[velocity == v]) for v in VELOCITIES]
-    ax.hist(data, edges, stacked=True, label=[f"{v} m/s" for v in VELOCITIES])
+    ax.hist(data, edges, stacked=True, label=[f"{PRESET}, {v} m/s" for v in VELOCITIES])
+    title = f"{steps.size} random starts (kinematic body): "
+    if compare_steps is not None:
+        ax.hist(np.where(compare_steps < 0, top, compare_steps), edges, histtype="step",
+                color="k", lw=1.2, label=f"{COMPARE}, all velocities")  # fmt: skip
+        title += f"{COMPARE} {100 * _within(compare_steps):.1f} %, "
     ax.axvline(MAX_STEPS + 0.5, color="k", ls="--", lw=1)
     ax.text(MAX_STEPS + 0.6, ax.get_ylim()[1] * 0.9, f"claim: ≤ {MAX_STEPS} steps", fontsize=8)
     ax.set_xticks(range(1, top + 1), [*map(str, range(1, top)), "never"], fontsize=7)
     ax.set_xlabel("steps of L1 until the final pattern is reached (count)")
     ax.set_ylabel("runs (count)")
-    within = np.mean((steps >= 1) & (steps <= MAX_STEPS))
-    ax.set_title(
-        f"{steps.size} random starts (tuned, kinematic body): {100 * within:.1f} % stable "
-        f"within {MAX_STEPS} steps"
-    )
+    ax.set_title(title + f"{PRESET} {100 * _within(steps):.1f} % stable within {MAX_STEPS} steps",
+                 fontsize=9)  # fmt: skip
     ax.legend(fontsize=8)
     fig.savefig(path, dpi=110)
     return fig
 
 
-@scenario(
-    "random-start",
-    "random leg positions and swing states: fraction stable within 5 steps (claim ≥ 99 %)",
-)
-def run(out: Path, quick: bool) -> ScenarioResult:
-    """``N_QUICK`` (quick) or ``N_FULL`` random starts spread evenly over ``VELOCITIES``."""
-    n = N_QUICK if quick else N_FULL
-    cfg = Config(duration=DURATION)
-    dt = cfg.ctrl_dt
-    base = presets.get_preset("tuned")
-    velocity = np.resize(np.repeat(VELOCITIES, -(-n // len(VELOCITIES))), n)
-    params = rollout.batch_params(base, n).replace(velocity=jnp.asarray(velocity, jnp.float32))
-    keys = jax.vmap(lambda i: jax.random.fold_in(jax.random.key(5), i))(jnp.arange(n))
-    rec, phase, swing = jax.device_get(run_batch(params, cfg, keys))
-    res = analyse(np.asarray(rec.swinging), dt, velocity)
+def _within(steps) -> float:
+    return float(np.mean((steps >= 1) & (steps <= MAX_STEPS)))
+
+
+def _fractions(res: dict, velocity: np.ndarray, fell: np.ndarray) -> dict:
+    """Summary numbers of one preset's random starts (``analyse`` output)."""
     within = (res["steps"] >= 1) & (res["steps"] <= MAX_STEPS)
     within10 = (res["steps"] >= 1) & (res["steps"] <= 2 * MAX_STEPS)
-    fell = np.asarray(rec.fell).any(axis=1)
-    # Default start at every velocity: is there a stable pattern at all?
-    check = (*CHECK_VELOCITIES, *VELOCITIES)
-    default = rollout.batch_params(base, len(check)).replace(velocity=jnp.asarray(check))
-    drec = jax.device_get(
-        rollout.rollout_batch(default, cfg, jax.random.split(keys[0], len(check)))
-    )
-    dres = analyse(np.asarray(drec.swinging), dt, check)
-    out = Path(out)
-    path = out / "random_start_histogram.png"
-    histogram(res["steps"], velocity, path)
     per_v = {}
     for v in VELOCITIES:
         sel = velocity == v
@@ -206,24 +216,72 @@ def run(out: Path, quick: bool) -> ScenarioResult:
             ),
             "max_steps": int(res["steps"][sel].max()),
         }
-    fraction = float(within.mean())
-    metrics = {
-        "runs": n,
-        "duration_s": DURATION,
-        "velocities_mps": list(VELOCITIES),
-        "fraction_within_5_steps": fraction,
+    return {
+        "fraction_within_5_steps": float(within.mean()),
+        "fraction_within_5_steps_95ci": list(wilson_interval(int(within.sum()), within.size)),
         "fraction_within_10_steps": float(within10.mean()),
         "fraction_stable_by_end": float(res["stable"].mean()),
         "fraction_fell": float(fell.mean()),
-        "mean_legs_starting_in_swing": float(np.mean(np.sum(swing, axis=1))),
-        "start_phase_range": [float(phase.min()), float(phase.max())],
         "per_velocity": per_v,
+    }
+
+
+def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """Wilson score interval (95 % for z = 1.96) of a binomial fraction."""
+    p = successes / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return float(centre - half), float(centre + half)
+
+
+@scenario(
+    "random-start",
+    "random leg positions and swing states: fraction stable within 5 steps (claim ≥ 99 %)",
+)
+def run(out: Path, quick: bool) -> ScenarioResult:
+    """``N_QUICK`` (quick) or ``N_FULL`` random starts spread evenly over ``VELOCITIES``, the
+    same draws for ``PRESET`` (judged) and ``COMPARE``."""
+    n = N_QUICK if quick else N_FULL
+    cfg = Config(duration=DURATION)
+    dt = cfg.ctrl_dt
+    velocity = np.resize(np.repeat(VELOCITIES, -(-n // len(VELOCITIES))), n)
+    keys = jax.vmap(lambda i: jax.random.fold_in(jax.random.key(5), i))(jnp.arange(n))
+    found = {}
+    for name in (PRESET, COMPARE):
+        base = presets.get_preset(name)
+        params = rollout.batch_params(base, n).replace(velocity=jnp.asarray(velocity, jnp.float32))
+        rec, phase, swing = jax.device_get(run_batch(params, cfg, keys))
+        res = analyse(np.asarray(rec.swinging), dt, velocity)
+        found[name] = (res, _fractions(res, velocity, np.asarray(rec.fell).any(axis=1)))
+        if name == PRESET:
+            start = {"phase": phase, "swing": swing}
+            # Default start at every velocity: is there a stable pattern at all?
+            check = (*CHECK_VELOCITIES, *VELOCITIES)
+            default = rollout.batch_params(base, len(check)).replace(velocity=jnp.asarray(check))
+            drec = jax.device_get(
+                rollout.rollout_batch(default, cfg, jax.random.split(keys[0], len(check)))
+            )
+            dres = analyse(np.asarray(drec.swinging), dt, check)
+    res, judged = found[PRESET]
+    out = Path(out)
+    path = out / "random_start_histogram.png"
+    histogram(res["steps"], velocity, path, found[COMPARE][0]["steps"])
+    metrics = {
+        "preset": PRESET,
+        "runs": n,
+        "judged": n >= MIN_RUNS_TO_JUDGE,
+        "duration_s": DURATION,
+        "velocities_mps": list(VELOCITIES),
+        **judged,
+        "mean_legs_starting_in_swing": float(np.mean(np.sum(start["swing"], axis=1))),
+        "start_phase_range": [float(start["phase"].min()), float(start["phase"].max())],
         "default_start_stable": {f"{v}": bool(s) for v, s in zip(check, dres["stable"])},
         "default_start_steps": {f"{v}": int(s) for v, s in zip(check, dres["steps"])},
+        "compare": {"preset": COMPARE, **found[COMPARE][1]},
     }
     claim = (
         f"From random initial leg configurations, ≥ {100 * MIN_FRACTION:.0f} % of the runs "
         f"converge to a stable pattern within {MAX_STEPS} steps (seed Sect. 4)."
     )
-    passed = fraction >= MIN_FRACTION
+    passed = n >= MIN_RUNS_TO_JUDGE and judged["fraction_within_5_steps"] >= MIN_FRACTION
     return ScenarioResult("random-start", claim, passed, metrics, [path])
