@@ -4,7 +4,9 @@ For every preset: 16 velocities over its range × 4 start postures × 60 s (firs
 Writes ``results/continuum/<preset>/summary.csv`` and figures, and
 ``results/continuum/presets.md``: the acceptance numbers of all presets side by side.
 
-Usage: python sweeps/continuum_reference.py [--presets seed2013,tuned,tuned_coupled,hector2021] [--out DIR]
+Usage:
+    python sweeps/continuum_reference.py [--presets seed2013,tuned,tuned_coupled,hector2021]
+        [--out DIR]
 """
 
 import argparse

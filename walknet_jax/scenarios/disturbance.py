@@ -34,6 +34,12 @@ The 0.4 m/s misses are not slow recoveries: at 0.4 m/s ``tuned`` has several sta
 From 128 of the random-start scenario's starts at 0.4 m/s (``random_start.run_batch``, 30 s,
 2026-12-14) every run ends in a stable pattern, with R1's swing onset at phase ≈ 0.32 (43 runs),
 ≈ 0.5 (50) or ≈ 0.67 (35) of L1's cycle: a disturbance can move the walk from one to another.
+
+With ``tuned_coupled`` (the preset that converges from random starts; full version with
+``tuned`` mapped to it, 2026-12-14, CPU): 75 of 81 within 3 steps, 80 of 81 in *a* stable
+pattern within 3 steps; the misses are again at 0.4 m/s (held swings of L1, L2, L3 and the
+forward pushes of L1 settle in 1-2 steps into another stable pattern), plus L2's held swing at
+0.75 m/s (7 steps).
 """
 
 from __future__ import annotations
