@@ -250,9 +250,10 @@ def tuned_coupled(velocity: float = 0.3) -> T.Params:
 
     From random leg configurations ``tuned`` reaches its stable pattern within 5 steps in only
     73 % of runs (scenario ``random-start``): its rules act as narrow captures, and the left-right
-    phase has almost no restoring force near anti-phase. Six changes, each from the literature
-    or the public Hector code, chosen by ``sweeps/random_start_levers.py`` (scored on random
-    starts, validated on independent draws with every ``tests/test_continuum.py`` check):
+    phase has almost no restoring force near anti-phase. Six changes: four from the literature
+    or the public Hector code, two (the rule-3 window, contralateral rule 2) widened beyond any
+    source by ``sweeps/random_start_levers.py`` (scored on random starts, validated on
+    independent draws with every ``tests/test_continuum.py`` check):
 
     * rule 1 between every intrasegmental pair, the middle legs too (−0.13 m while the partner
       swings; Cruse et al. 1995 let rules 1 and 2 act between all contralateral neighbours,
