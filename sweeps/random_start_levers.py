@@ -23,7 +23,8 @@ velocity; no controller change) and is scored, in the same process, by
 ``--diagnose`` also writes, for the listed variants, every run's per-step L1 patterns and the
 PEP-threshold shift at every lift-off (``<out>.diag.npz``: which rule triggered each lift-off).
 ``--variants`` takes a ';'-separated list of ``VARIANTS`` names, ``all`` (the single levers),
-``grid`` (the ``H:`` Hector-derived grid) or ``near`` (the ``N:`` probes on its best point).
+``grid`` (the ``H:`` Hector-derived grid), ``near`` (the ``N:`` probes on its best point),
+``middle`` (``M:``, rule 1 between the middle legs) or ``coupled`` (``C:``, on ``tuned_coupled``).
 Results: ``results/scenarios/random-start/levers_*.json``.
 
 Usage (GPU, or one CPU core: the kinematic body runs 256 starts × 30 s in ≈ 6 s there):
@@ -386,6 +387,23 @@ for _w in (0.06, 0.07, 0.08, 0.1):
     )  # fmt: skip
 
 
+#: Probes on ``tuned_coupled`` (= ``M:w=0.07,r1m=-0.13,r2c=2.5``): stronger contralateral rule 1,
+#: longer rule-2 windows, rule 1's stance part; aimed at the left-right phase near anti-phase.
+COUPLED = VARIANTS["M:w=0.07,r1m=-0.13,r2c=2.5"][0]
+for _name, _f in {
+    "r1c=-0.2": contra_scale(r1=0.2 / 0.13),
+    "r1c=-0.26": contra_scale(r1=2.0),
+    "r1c=-0.2,r2c=0.04": contra_scale(r1=0.2 / 0.13, r2=0.8),
+    "r2_duration=0.07": r2_duration(0.07),
+    "r2_duration=0.08": r2_duration(0.08),
+    "r2_duration=0.09": r2_duration(0.09),
+    "r2_duration=0.10": r2_duration(0.10),
+    "r2_duration=0.15": r2_duration(0.15),
+    "r1_stance=0.25": r1_stance(0.25),
+}.items():
+    VARIANTS[f"C:{_name}"] = (chain(COUPLED, _f), "probe on tuned_coupled")
+
+
 def steps_of(swinging: np.ndarray) -> int:
     r = pattern.steps_to_convergence(swinging.astype(float), Config().ctrl_dt, 0)
     return -1 if r["steps"] is None else int(r["steps"])
@@ -566,11 +584,13 @@ def main(argv=None) -> None:
     ap.add_argument("--workers", type=int, default=max(mp.cpu_count() - 1, 1))
     ap.add_argument("--out", required=True, help="JSON output")
     args = ap.parse_args(argv)
-    single = [n for n in VARIANTS if not n.startswith(("H:", "BEST+", "N:"))]
+    single = [n for n in VARIANTS if not n.startswith(("H:", "BEST+", "N:", "M:", "C:"))]
     grid = [n for n in VARIANTS if n.startswith("H:")]
     near = ["tuned", "H:w=0.05,r2c=2.0,r3c=off>0.3,ms=0.2"] + [n for n in VARIANTS if n[:2] == "N:"]
     middle = [n for n in VARIANTS if n[:2] == "M:"]
-    names = {"all": single, "grid": grid, "near": near, "middle": middle}.get(args.variants)
+    coupled = ["M:w=0.07,r1m=-0.13,r2c=2.5"] + [n for n in VARIANTS if n[:2] == "C:"]
+    names = {"all": single, "grid": grid, "near": near, "middle": middle, "coupled": coupled}
+    names = names.get(args.variants)
     names = names or args.variants.split(";")
     diagnose = [d for d in args.diagnose.split(";") if d]
     base, cfg = presets.get_preset("tuned"), Config(duration=rs.DURATION)
