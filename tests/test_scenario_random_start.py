@@ -91,3 +91,11 @@ def test_convergence_count_on_a_synthetic_record():
     assert r["stable"]
     assert r["final_phases"][3] == pytest.approx(0.5, abs=0.02)
     assert 3 <= r["steps"] <= 4
+
+
+def test_wilson_interval_hand_values():
+    # All of n: lower bound n / (n + z²) (64 of 64: 0.9434); 50 of 100: 0.5 ± 0.0961.
+    lo, hi = random_start.wilson_interval(64, 64)
+    assert lo == pytest.approx(64 / (64 + 1.96**2), abs=1e-9) and hi == pytest.approx(1.0)
+    lo, hi = random_start.wilson_interval(50, 100)
+    assert (lo, hi) == pytest.approx((0.4038, 0.5962), abs=1e-4)

@@ -182,13 +182,13 @@ def histogram(steps, velocity, path, compare_steps=None) -> Figure:
     if compare_steps is not None:
         ax.hist(np.where(compare_steps < 0, top, compare_steps), edges, histtype="step",
                 color="k", lw=1.2, label=f"{COMPARE}, all velocities")  # fmt: skip
-        title += f"{COMPARE} {100 * _within(compare_steps):.1f} %, "
+        title += f"{COMPARE} {100 * _within(compare_steps):.2f} %, "
     ax.axvline(MAX_STEPS + 0.5, color="k", ls="--", lw=1)
     ax.text(MAX_STEPS + 0.6, ax.get_ylim()[1] * 0.9, f"claim: ≤ {MAX_STEPS} steps", fontsize=8)
     ax.set_xticks(range(1, top + 1), [*map(str, range(1, top)), "never"], fontsize=7)
     ax.set_xlabel("steps of L1 until the final pattern is reached (count)")
     ax.set_ylabel("runs (count)")
-    ax.set_title(title + f"{PRESET} {100 * _within(steps):.1f} % stable within {MAX_STEPS} steps",
+    ax.set_title(title + f"{PRESET} {100 * _within(steps):.2f} % stable within {MAX_STEPS} steps",
                  fontsize=9)  # fmt: skip
     ax.legend(fontsize=8)
     fig.savefig(path, dpi=110)
