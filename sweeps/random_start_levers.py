@@ -361,30 +361,28 @@ for _w in (0.07, 0.08):
 #: Rule 1 between the middle legs too: Cruse et al. (1995) let rules 1 and 2 act between every
 #: intrasegmental pair (Dürr 2005, J Exp Biol 208:2253, Fig. 2A; rule 1's measured efficacy
 #: 29-65 % contralaterally). ``M:`` is the ``N:`` winner's neighbourhood.
+def middle_variant(w, r1m, r2c, *extra, r3c_off=True):
+    """``M:`` point: ipsi rule-3 window ``w``, Hector's rule-1 edges, contralateral rule 2 × ``r2c``,
+    0.2 s minimum swing, contralateral rule 3 off above 0.3 m/s (unless ``r3c_off`` is False),
+    rule 1 between the middle legs at ``r1m`` m, then ``extra``."""
+    off = (r3c_off_above(0.3),) if r3c_off else ()
+    base = (r3_window(w), hector_r1_extra(), contra_scale(r2=r2c), min_swing(0.2), *off)
+    return chain(*base, middle_r1_contra(r1m), *extra)
+
+
+_CRUSE = "Cruse et al. 1995 rule 1 at every intrasegmental pair"
 for _w in (0.06, 0.07, 0.08, 0.1):
-    for _r1m in (-0.10, -0.13, -0.16):
-        for _r2c in (1.5, 2.0, 2.5):
-            VARIANTS[f"M:w={_w},r1m={_r1m},r2c={_r2c}"] = (
-                chain(r3_window(_w), hector_r1_extra(), contra_scale(r2=_r2c), min_swing(0.2),
-                      r3c_off_above(0.3), middle_r1_contra(_r1m)),
-                "Cruse et al. 1995 rule 1 at every intrasegmental pair",
-            )  # fmt: skip
-    for _r2c in (3.0,):
-        VARIANTS[f"M:w={_w},r1m=-0.13,r2c={_r2c}"] = (
-            chain(r3_window(_w), hector_r1_extra(), contra_scale(r2=_r2c), min_swing(0.2),
-                  r3c_off_above(0.3), middle_r1_contra(-0.13)),
-            "Cruse et al. 1995 rule 1 at every intrasegmental pair",
-        )  # fmt: skip
+    for _r1m, _r2c in [*((a, b) for a in (-0.10, -0.13, -0.16) for b in (1.5, 2.0, 2.5)),
+                       (-0.13, 3.0)]:  # fmt: skip
+        VARIANTS[f"M:w={_w},r1m={_r1m},r2c={_r2c}"] = (middle_variant(_w, _r1m, _r2c), _CRUSE)
     VARIANTS[f"M:w={_w},r1m=-0.13,r2c=2.5,tau_leg=0.015"] = (
-        chain(r3_window(_w), hector_r1_extra(), contra_scale(r2=2.5), min_swing(0.2),
-              r3c_off_above(0.3), middle_r1_contra(-0.13), tau_leg(0.015)),
+        middle_variant(_w, -0.13, 2.5, tau_leg(0.015)),
         "probe",
-    )  # fmt: skip
+    )
     VARIANTS[f"M:w={_w},r1m=-0.13,r2c=2.0,r3c=kept"] = (
-        chain(r3_window(_w), hector_r1_extra(), contra_scale(r2=2.0), min_swing(0.2),
-              middle_r1_contra(-0.13)),
-        "Cruse et al. 1995 rule 1 at every intrasegmental pair",
-    )  # fmt: skip
+        middle_variant(_w, -0.13, 2.0, r3c_off=False),
+        _CRUSE,
+    )
 
 
 #: Probes on ``tuned_coupled`` (= ``M:w=0.07,r1m=-0.13,r2c=2.5``): stronger contralateral rule 1,

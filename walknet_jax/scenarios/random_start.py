@@ -182,27 +182,27 @@ def histogram(steps, velocity, path, compare_steps=None) -> Figure:
     if compare_steps is not None:
         ax.hist(np.where(compare_steps < 0, top, compare_steps), edges, histtype="step",
                 color="k", lw=1.2, label=f"{COMPARE}, all velocities")  # fmt: skip
-        title += f"{COMPARE} {100 * _within(compare_steps):.2f} %, "
+        title += f"{COMPARE} {100 * _within(compare_steps).mean():.2f} %, "
     ax.axvline(MAX_STEPS + 0.5, color="k", ls="--", lw=1)
     ax.text(MAX_STEPS + 0.6, ax.get_ylim()[1] * 0.9, f"claim: ≤ {MAX_STEPS} steps", fontsize=8)
     ax.set_xticks(range(1, top + 1), [*map(str, range(1, top)), "never"], fontsize=7)
     ax.set_xlabel("steps of L1 until the final pattern is reached (count)")
     ax.set_ylabel("runs (count)")
-    ax.set_title(title + f"{PRESET} {100 * _within(steps):.2f} % stable within {MAX_STEPS} steps",
-                 fontsize=9)  # fmt: skip
+    title += f"{PRESET} {100 * _within(steps).mean():.2f} % stable within {MAX_STEPS} steps"
+    ax.set_title(title, fontsize=9)
     ax.legend(fontsize=8)
     fig.savefig(path, dpi=110)
     return fig
 
 
-def _within(steps) -> float:
-    return float(np.mean((steps >= 1) & (steps <= MAX_STEPS)))
+def _within(steps, max_steps: int = MAX_STEPS) -> np.ndarray:
+    """Which runs converged within ``max_steps`` steps (``steps`` −1: never)."""
+    return (steps >= 1) & (steps <= max_steps)
 
 
 def _fractions(res: dict, velocity: np.ndarray, fell: np.ndarray) -> dict:
     """Summary numbers of one preset's random starts (``analyse`` output)."""
-    within = (res["steps"] >= 1) & (res["steps"] <= MAX_STEPS)
-    within10 = (res["steps"] >= 1) & (res["steps"] <= 2 * MAX_STEPS)
+    within, within10 = _within(res["steps"]), _within(res["steps"], 2 * MAX_STEPS)
     per_v = {}
     for v in VELOCITIES:
         sel = velocity == v
@@ -248,40 +248,41 @@ def run(out: Path, quick: bool) -> ScenarioResult:
     keys = jax.vmap(lambda i: jax.random.fold_in(jax.random.key(5), i))(jnp.arange(n))
     found = {}
     for name in (PRESET, COMPARE):
-        base = presets.get_preset(name)
-        params = rollout.batch_params(base, n).replace(velocity=jnp.asarray(velocity, jnp.float32))
+        params = rollout.batch_params(presets.get_preset(name), n)
+        params = params.replace(velocity=jnp.asarray(velocity, jnp.float32))
         rec, phase, swing = jax.device_get(run_batch(params, cfg, keys))
         res = analyse(np.asarray(rec.swinging), dt, velocity)
-        found[name] = (res, _fractions(res, velocity, np.asarray(rec.fell).any(axis=1)))
-        if name == PRESET:
-            start = {"phase": phase, "swing": swing}
-            # Default start at every velocity: is there a stable pattern at all?
-            check = (*CHECK_VELOCITIES, *VELOCITIES)
-            default = rollout.batch_params(base, len(check)).replace(velocity=jnp.asarray(check))
-            drec = jax.device_get(
-                rollout.rollout_batch(default, cfg, jax.random.split(keys[0], len(check)))
-            )
-            dres = analyse(np.asarray(drec.swinging), dt, check)
-    res, judged = found[PRESET]
+        fractions = _fractions(res, velocity, np.asarray(rec.fell).any(axis=1))
+        found[name] = {"res": res, "fractions": fractions, "phase": phase, "swing": swing}
+    judged = found[PRESET]
+    # Default start at every velocity: is there a stable pattern at all?
+    check = (*CHECK_VELOCITIES, *VELOCITIES)
+    default = rollout.batch_params(presets.get_preset(PRESET), len(check))
+    default = default.replace(velocity=jnp.asarray(check))
+    drec = jax.device_get(
+        rollout.rollout_batch(default, cfg, jax.random.split(keys[0], len(check)))
+    )
+    dres = analyse(np.asarray(drec.swinging), dt, check)
     out = Path(out)
     path = out / "random_start_histogram.png"
-    histogram(res["steps"], velocity, path, found[COMPARE][0]["steps"])
+    histogram(judged["res"]["steps"], velocity, path, found[COMPARE]["res"]["steps"])
     metrics = {
         "preset": PRESET,
         "runs": n,
         "judged": n >= MIN_RUNS_TO_JUDGE,
         "duration_s": DURATION,
         "velocities_mps": list(VELOCITIES),
-        **judged,
-        "mean_legs_starting_in_swing": float(np.mean(np.sum(start["swing"], axis=1))),
-        "start_phase_range": [float(start["phase"].min()), float(start["phase"].max())],
+        **judged["fractions"],
+        "mean_legs_starting_in_swing": float(np.mean(np.sum(judged["swing"], axis=1))),
+        "start_phase_range": [float(judged["phase"].min()), float(judged["phase"].max())],
         "default_start_stable": {f"{v}": bool(s) for v, s in zip(check, dres["stable"])},
         "default_start_steps": {f"{v}": int(s) for v, s in zip(check, dres["steps"])},
-        "compare": {"preset": COMPARE, **found[COMPARE][1]},
+        "compare": {"preset": COMPARE, **found[COMPARE]["fractions"]},
     }
     claim = (
         f"From random initial leg configurations, ≥ {100 * MIN_FRACTION:.0f} % of the runs "
         f"converge to a stable pattern within {MAX_STEPS} steps (seed Sect. 4)."
     )
-    passed = n >= MIN_RUNS_TO_JUDGE and judged["fraction_within_5_steps"] >= MIN_FRACTION
+    fraction = judged["fractions"]["fraction_within_5_steps"]
+    passed = n >= MIN_RUNS_TO_JUDGE and fraction >= MIN_FRACTION
     return ScenarioResult("random-start", claim, passed, metrics, [path])
