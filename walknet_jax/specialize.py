@@ -107,10 +107,10 @@ def specialize(params: Params, cfg: Config) -> Config:
     if cfg.motivation_connections is None:
         weights = np.asarray(params.motivation.weights)  # one host copy for both reads
         changes["motivation_connections"] = motivation.connections_of(weights)
-        # CPU only. On an H100 the kinematic closed loop with both CPU changes of 2026-12-14
-        # (this product and the kinematic body's support test) ran 14-27 % slower than before
-        # (results/benchmarks.md); the product, a matrix kernel of its own in every step, is
-        # the likelier cause (not measured alone), so the GPU keeps the gathered sum.
+        # CPU only. On an H100 the kinematic closed loop with this product and the kinematic
+        # body's support test ran 14-27 % slower than before; with the product CPU-only it runs
+        # as fast as before both (2026-12-14, results/benchmarks.md), so the product, a matrix
+        # kernel of its own in every step, was the cost and the GPU keeps the gathered sum.
         if cfg.motivation_weights is None and jax.default_backend() == "cpu":
             changes["motivation_weights"] = motivation.weights_at(
                 weights, changes["motivation_connections"]
