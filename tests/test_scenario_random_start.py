@@ -99,3 +99,61 @@ def test_wilson_interval_hand_values():
     assert lo == pytest.approx(64 / (64 + 1.96**2), abs=1e-9) and hi == pytest.approx(1.0)
     lo, hi = random_start.wilson_interval(50, 100)
     assert (lo, hi) == pytest.approx((0.4038, 0.5962), abs=1e-4)
+
+
+def _search_module():
+    """``sweeps/random_start_search.py`` (a script, loaded by path)."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "sweeps" / "random_start_search.py"
+    spec = importlib.util.spec_from_file_location("random_start_search", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_search_variant_at_its_base_point_is_tuned_coupled_and_moves_only_what_it_names():
+    import jax
+
+    from walknet_jax import legs, presets
+
+    search = _search_module()
+    same = search.variant_params(search.BASE, 0.5)
+    for a, b in zip(
+        jax.tree_util.tree_leaves(same),
+        jax.tree_util.tree_leaves(presets.tuned_coupled(0.5)),
+        strict=True,
+    ):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    # Rule 1 between the middle legs only: the L2↔R2 entries and nothing else.
+    moved = search.variant_params({"r1_contra_middle": -0.17}, 0.5).rules.r1_swing_shift
+    diff = np.asarray(moved) - np.asarray(same.rules.r1_swing_shift)
+    l2, r2 = legs.leg_index("L2"), legs.leg_index("R2")
+    assert diff[l2, r2] == pytest.approx(-0.04) and diff[r2, l2] == pytest.approx(-0.04)
+    assert np.count_nonzero(np.abs(diff) > 1e-7) == 2
+
+
+def test_contra_rule2_probe_with_the_ipsilateral_window_changes_nothing():
+    import jax.numpy as jnp
+
+    from walknet_jax import presets, rules
+    from walknet_jax.types import Config
+
+    search = _search_module()
+    p, cfg = presets.tuned_coupled(0.6), Config()
+    r = p.rules
+    patched = search.contra_rule2_window(float(r.r2_start), 0.0, float(r.r2_duration))
+    swinging = jnp.array([0.0, 1.0, 0.0, 0.0, 1.0, 0.0])
+    foot_x, pep_x, aep_x = jnp.zeros(6), jnp.full(6, -0.1), jnp.full(6, 0.1)
+    load = jnp.zeros(6)
+    for t in (0.1, 0.26, 0.29, 0.4):  # s since each leg's last swing/stance onset
+        args = (swinging, jnp.full(6, t), foot_x, pep_x, aep_x, 1.0, 0.6, load, r, cfg)
+        np.testing.assert_allclose(patched(*args), rules.all_shifts(*args), atol=1e-7)
+    # A window at 0.1-0.15 s after stance onset: the contralateral rule-2 shift moves there.
+    early = search.contra_rule2_window(0.1, 0.0, 0.05)
+    args = (swinging, jnp.full(6, 0.12), foot_x, pep_x, aep_x, 1.0, 0.6, load, r, cfg)
+    r2 = np.asarray(early(*args))[1]
+    l1, r1 = 0, 3  # L1, R1
+    assert r2[l1, r1] == pytest.approx(float(r.r2_shift[l1, r1]))  # L1 in stance → R1
+    assert np.asarray(rules.all_shifts(*args))[1][l1, r1] == 0.0
