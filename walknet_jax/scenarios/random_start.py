@@ -29,7 +29,8 @@ steps (95 % interval 98.4–99.1 %; 0.4 m/s 98.4 %, 0.5 m/s 99.6 %, 0.6 m/s 98.8
 right side 0.1 cycles off its final phase and drifting back at 0.01–0.02 cycles per step (at
 0.75 m/s the left-right phase has no restoring force within about ±0.1 of anti-phase: the
 partners' swings do not overlap, so rule 1 is silent, and the contralateral rule-2 window
-comes after the lagging leg's lift-off), or a hind leg skipping steps for a few cycles. About
+comes after the lagging leg's lift-off; moving that window does not help, below), or a hind
+leg skipping steps for a few cycles. 49 of the 50 misses converge at step 6 or 7 (one at 13). About
 0.2 % of the starts are flagged as falls in their first half second (most legs at or beyond
 their PEP lift together); they walk on and most converge in time.
 
@@ -43,6 +44,19 @@ disturbances back within 3 steps (``tuned``: 72). Kept out: contralateral rule 3
 (85-91 %: better at 0.5 and 0.75 m/s, worse at 0.4 and 0.6), a faster leg motivation unit
 (τ 15 ms: 99.2-99.7 %, but the tripod's TCS drops to 0.68 < 0.7 and only 62-70 disturbances
 recover), a window of 0.08-0.1 m (no better).
+
+Nothing near ``tuned_coupled`` does better (``sweeps/random_start_search.py``, 2026-12-14;
+``results/scenarios/random-start/search.json``). Scrambled Sobol samples moved 14 coordination
+constants at once (rule 1's six edge groups, rule 2's ipsilateral and contralateral shifts, its
+start and length, rule 3's ipsilateral window and shift, the minimum swing, the legs' motivation
+τ): 512 variants × 2,000 draws in ranges of ±7-35 % around ``tuned_coupled`` (H100), and 64 ×
+1,000 at three spreads (CPU). No variant scored clearly above ``tuned_coupled``. The best ones,
+validated on 20,000 draws (seeds 5 and 12-15), reach 98.8-99.0 %, the same as ``tuned_coupled``
+itself: 98.91 % (95 % interval 98.76-99.05 %). Even the narrowest sample (±4-20 %) scores lower,
+97.8-98.6 % on 1,000 draws: ``tuned_coupled`` sits on a plateau of about 98.9 %, and on these
+draws (seed 5) its 98.75 % is just below that plateau. Giving the contralateral rule-2 edges
+their own window, timed at the anti-phase lift-off (start ``a − b·v`` s, ``--contra-r2``), did
+not help either: 78-98.9 % against 98.95 % on the same 4,000 draws.
 
 Earlier scans, on ``tuned``. Coupling strength alone does not close the gap:
 ``sweeps/random_start_scan.py`` (H200, 2026-12-13;
