@@ -5,8 +5,8 @@ random starts (claim: ≥ 99 %). The failing 1.25 % nearly all converge at step 
 group is still 0.1-0.16 cycles off its final phase at step 5. The one-lever-at-a-time scans
 (``random_start_levers.py``) found no single change that speeds this up without breaking a
 continuum check, so this script moves every coordination constant that those scans found to
-matter at once: a scrambled Sobol sample of ``SPACE`` (ranges around ``tuned_coupled``, each
-within a factor of about 1.5 of it or of the published value it came from).
+matter at once: a scrambled Sobol sample of ``SPACE`` (ranges of ±20-100 % around
+``tuned_coupled``'s values; ``--spread`` shrinks them, e.g. 0.35: ±7-35 %).
 
 Every variant is one hexapod's Params (``variant_params``: ``tuned_coupled`` with the sampled
 constants); variants are batched together (runs × variants in one vmapped rollout) and scored
@@ -28,8 +28,12 @@ Search scores carry a selection bias (the best of N noisy 2,000-run scores), so 
 validation numbers mean anything. Output: one JSON (``--out``) with every variant's constants
 and scores.
 
-Usage (one GPU call, ≈ 5 min on an H100 for 256 variants × 2,000 runs):
-    python sweeps/random_start_search.py --variants 256 --runs 2000 --top 8 --out search.json
+Usage (H100, 2026-12-14: 513 variants × 2,000 runs in 171 s, 10 validated in 56 s more; on this
+project's 2-core CPU 65 × 1,000 take about 9 min):
+    python sweeps/random_start_search.py --variants 512 --runs 2000 --spread 0.35 --top 10 \
+        --out search.json
+    python sweeps/random_start_search.py --contra-r2 "0.46,0.46,0.05;0.3,0.2,0.1" --out p.json
+    python sweeps/random_start_search.py --rescore search.json:0,321 --seeds 13,14 --out r.json
 """
 
 from __future__ import annotations
