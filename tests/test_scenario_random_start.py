@@ -48,6 +48,14 @@ def test_coupled_preset_converges_within_five_steps_far_more_often_than_tuned(re
     assert lo <= m["fraction_within_5_steps"] <= hi
 
 
+def test_local_stability_is_reported_and_at_least_as_common(result):
+    # Reported, not judged: the weaker reading (5 self-consistent steps from step ≤ 5).
+    m = result.metrics
+    assert m["fraction_locally_stable_within_5_steps"] >= m["fraction_within_5_steps"] - 0.02
+    for v in random_start.VELOCITIES:
+        assert 0.0 <= m["per_velocity"][f"{v}"]["fraction_locally_stable_within_5_steps"] <= 1.0
+
+
 def test_quick_version_is_not_a_verdict(result):
     # 64 runs cannot resolve a 99 % claim, whatever they show.
     assert not result.metrics["judged"] and not result.passed
@@ -91,6 +99,30 @@ def test_convergence_count_on_a_synthetic_record():
     assert r["stable"]
     assert r["final_phases"][3] == pytest.approx(0.5, abs=0.02)
     assert 3 <= r["steps"] <= 4
+
+
+def _record(r1_phase_of_time, duration=40.0, dt=0.01):
+    """(T, 6) swing record, period 1 s, swing 0.25 s; R1's phase offset a function of time."""
+    t = np.arange(0, duration, dt)
+    phases = np.array([0.0, 0.5, 0.0, 0.5, 0.0, 0.5])
+    sw = (np.mod(t[:, None] - phases[None, :], 1.0) < 0.25).astype(float)
+    sw[:, 3] = (np.mod(t - r1_phase_of_time(t), 1.0) < 0.25).astype(float)
+    return sw, dt
+
+
+def test_a_slowly_drifting_walk_is_locally_stable_at_once_but_converges_late():
+    # R1 settles at 0.35 cycles at once, then drifts to 0.5 at 0.005 cycles per step.
+    sw, dt = _record(lambda t: 0.35 + np.clip(t - 2.0, 0.0, 30.0) / 30.0 * 0.15)
+    assert pattern.steps_to_local_stability(sw, dt, 0) == 1
+    r = pattern.steps_to_convergence(sw, dt, 0)
+    assert r["stable"] and r["steps"] > random_start.MAX_STEPS  # 0.1 from 0.5 only after ~11 s
+
+
+def test_an_alternating_walk_is_not_locally_stable_until_it_settles():
+    # R1 alternates between 0.3 and 0.6 cycles, step by step, for 10 s, then stays at 0.5.
+    sw, dt = _record(lambda t: np.where(t < 10.0, np.where(np.floor(t) % 2 == 0, 0.3, 0.6), 0.5))
+    n = pattern.steps_to_local_stability(sw, dt, 0)
+    assert n is not None and 9 <= n <= 11
 
 
 def test_wilson_interval_hand_values():

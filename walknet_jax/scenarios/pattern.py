@@ -17,6 +17,9 @@ Definitions (times in s, phases in cycles):
 - Steps to *convergence* (random starts): the final pattern is the circular mean of the last
   ``N_FINAL`` steps; it is *stable* if each of those steps matches it. The walk has converged at
   step n (1-based) when step n and every later step match the final pattern.
+- Steps to *local stability* (reported beside convergence, never judged): the first step n from
+  which ``LOCAL_STEPS`` consecutive steps all match their own mean pattern, whether or not that
+  is the final one (a walk that settles at once but then drifts slowly counts from step 1).
 - Steps to *recovery* (disturbances): steps of the disturbed leg counted from the first swing
   onset after the disturbance ends (step 1); recovered at step n when step n and every later
   step match the pattern of the undisturbed run with the same parameters.
@@ -31,6 +34,7 @@ from walknet_jax import gait
 PHASE_TOL = 0.1
 PERIOD_TOL = 0.15
 N_FINAL = 3
+LOCAL_STEPS = 5
 
 
 def _steps(swinging, dt, ref, mask, t_min):
@@ -145,6 +149,23 @@ def steps_to_convergence(swinging, dt, ref, *, leg_mask=None, t_min=0.0):
     out["stable"] = bool(ok[-N_FINAL:].all())
     out["steps"] = first_matching_step(ok) if out["stable"] else None
     return out
+
+
+def steps_to_local_stability(swinging, dt, ref, *, leg_mask=None, n_steps=LOCAL_STEPS):
+    """First step (1-based) from which ``n_steps`` consecutive steps of leg ``ref`` all match
+    their own mean pattern (module doc); None if no such run of steps exists."""
+    mask = np.ones(6) if leg_mask is None else np.asarray(leg_mask, float)
+    centre = rough_pattern(swinging, dt, ref, leg_mask=mask, last=N_FINAL)
+    _, periods, phases = step_patterns(swinging, dt, ref, centre, leg_mask=mask)
+    present = mask > 0.5
+    for n in range(periods.size - n_steps + 1):
+        ph, per = phases[n : n + n_steps], periods[n : n + n_steps]
+        if not np.all(np.isfinite(ph[:, present])):
+            continue
+        mean, mean_period = mean_pattern(ph, per)
+        if match(ph, per, mean, mean_period, leg_mask=mask).all():
+            return n + 1
+    return None
 
 
 def steps_to_recovery(swinging, reference, dt, leg, t_end, *, leg_mask=None):
