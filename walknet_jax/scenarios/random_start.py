@@ -16,29 +16,28 @@ A random start (one PRNG key per run, kinematic body; the same draws for the jud
 Convergence is counted by ``pattern.steps_to_convergence`` on leg L1 (definition in its module
 doc: the last 3 steps define the final pattern; converged from step n on when step n and every
 later step match it, phases within 0.1 cycles and period within 15 %), so any stable attractor
-counts, not only the one reached from the default start. Beside it, and not judged, the
-scenario reports how many runs are *locally* stable from step 5 or earlier
+counts, not only the one reached from the default start. Beside it, and not judged, the scenario
+reports how many runs are *locally* stable from step 5 or earlier
 (``pattern.steps_to_local_stability``: 5 consecutive steps that match their own mean pattern,
 even if the walk later drifts to another phase), the weaker reading of "converging to a stable
-walking pattern". Velocities are 0.4–0.75 m/s, where
-both presets walk in a periodic pattern from their default start (``tuned`` does not settle at
-0.3 m/s, ``tuned_coupled`` not at 0.2 m/s; ``default_start_stable`` reports each velocity). A
-99 % claim needs many runs: the verdict (``passed``) is given only for ≥ 1,000 runs, with the
-Wilson 95 % interval of the fraction.
+walking pattern". Velocities are 0.4–0.75 m/s, where both presets walk in a periodic pattern
+from their default start (``tuned`` does not settle at 0.3 m/s, ``tuned_coupled`` not at 0.2
+m/s; ``default_start_stable`` reports each velocity). A 99 % claim needs many runs: the verdict
+(``passed``) is given only for ≥ 1,000 runs, with the Wilson 95 % interval of the fraction.
 
-Measured (full version, 4,000 runs, 2026-12-14): ``tuned_coupled`` 98.75 % stable within 5
-steps (95 % interval 98.4–99.1 %; 0.4 m/s 98.4 %, 0.5 m/s 99.6 %, 0.6 m/s 98.8 %, 0.75 m/s
-98.2 %), 99.98 % within 10, all stable by the end of the 30 s; ``tuned`` on the same draws
-72.8 % (89.5 % within 10). The claim (≥ 99 %) is not met, narrowly. Locally stable (5
-self-consistent steps) from step 5 or earlier: ``tuned_coupled`` 99.68 % (0.4 m/s 99.1 %, 0.5
-m/s 99.9 %, 0.6 m/s 99.9 %, 0.75 m/s 99.8 %), ``tuned`` 81.3 %. What is left: the whole
-right side 0.1 cycles off its final phase and drifting back at 0.01–0.02 cycles per step (at
-0.75 m/s the left-right phase has no restoring force within about ±0.1 of anti-phase: the
-partners' swings do not overlap, so rule 1 is silent, and the contralateral rule-2 window
-comes after the lagging leg's lift-off; moving that window does not help, below), or a hind
-leg skipping steps for a few cycles. 49 of the 50 misses converge at step 6 or 7 (one at 13).
-About 0.2 % of the starts are flagged as falls in their first half second (most legs at or beyond
-their PEP lift together); they walk on and most converge in time.
+Measured (full version, 4,000 runs, 2026-12-14): ``tuned_coupled`` 98.75 % stable within 5 steps
+(95 % interval 98.4–99.1 %; 0.4 m/s 98.4 %, 0.5 m/s 99.6 %, 0.6 m/s 98.8 %, 0.75 m/s 98.2 %),
+99.98 % within 10, all stable by the end of the 30 s; ``tuned`` on the same draws 72.8 % (89.5 %
+within 10). The claim (≥ 99 %) is not met, narrowly. Locally stable (5 self-consistent steps)
+from step 5 or earlier: ``tuned_coupled`` 99.68 % (0.4 m/s 99.1 %, 0.5 m/s 99.9 %, 0.6 m/s 99.9
+%, 0.75 m/s 99.8 %), ``tuned`` 81.3 %. What is left: the whole right side 0.1 cycles off its
+final phase and drifting back at 0.01–0.02 cycles per step (at 0.75 m/s the left-right phase has
+no restoring force within about ±0.1 of anti-phase: the partners' swings do not overlap, so rule
+1 is silent, and the contralateral rule-2 window comes after the lagging leg's lift-off; moving
+that window does not help, below), or a hind leg skipping steps for a few cycles. 49 of the 50
+misses converge at step 6 or 7 (one at 13). About 0.2 % of the starts are flagged as falls in
+their first half second (most legs at or beyond their PEP lift together); they walk on and most
+converge in time.
 
 How ``tuned_coupled`` was found (``sweeps/random_start_levers.py``, 2026-12-14, CPU;
 ``results/scenarios/random-start/levers_coupled_cpu.json``): on the best point of the earlier
