@@ -435,10 +435,10 @@ def random_start_eval(fn, base, cfg, velocity, keys, pool, diagnose=False):
     rec = jax.device_get(rs.run_batch(params, cfg, keys)[0])
     sw = np.asarray(rec.swinging) > 0.5
     steps = np.array(pool.map(steps_of, list(sw), chunksize=8))
-    within = (steps >= 1) & (steps <= rs.MAX_STEPS)
+    within = rs.within_steps(steps)
     out = {
         "within_5_steps": float(within.mean()),
-        "within_10_steps": float(((steps >= 1) & (steps <= 10)).mean()),
+        "within_10_steps": float(rs.within_steps(steps, 10).mean()),
         "never": float((steps < 0).mean()),
         "fell": float(np.asarray(rec.fell).any(axis=1).mean()),
         "per_velocity": {f"{v}": float(within[velocity == v].mean()) for v in rs.VELOCITIES},
@@ -592,10 +592,7 @@ def main(argv=None) -> None:
     names = names or args.variants.split(";")
     diagnose = [d for d in args.diagnose.split(";") if d]
     base, cfg = presets.get_preset("tuned"), Config(duration=rs.DURATION)
-    velocity = np.resize(np.repeat(rs.VELOCITIES, -(-args.runs // len(rs.VELOCITIES))), args.runs)
-    keys = jax.vmap(lambda i: jax.random.fold_in(jax.random.key(args.seed), i))(
-        jnp.arange(args.runs)
-    )
+    velocity, keys = rs.draws(args.runs, args.seed)
     rows, diag, start = [], {}, time.perf_counter()
     os.environ["JAX_PLATFORMS"] = "cpu"  # the host-analysis workers must not take the GPU
     with mp.get_context("spawn").Pool(args.workers) as pool:

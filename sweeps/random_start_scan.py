@@ -66,8 +66,7 @@ def main(argv=None) -> None:
     ap.add_argument("--out", required=True, help="JSON output")
     args = ap.parse_args(argv)
     base, cfg = presets.get_preset("tuned"), Config(duration=rs.DURATION)
-    velocity = np.resize(np.repeat(rs.VELOCITIES, -(-args.runs // len(rs.VELOCITIES))), args.runs)
-    keys = jax.vmap(lambda i: jax.random.fold_in(jax.random.key(5), i))(jnp.arange(args.runs))
+    velocity, keys = rs.draws(args.runs)
     rows, start = [], time.perf_counter()
     with mp.get_context("spawn").Pool(args.workers) as pool:
         for r1c, r2c, r3c, r2i in itertools.product(R1_CONTRA, R2_CONTRA, R3_CONTRA, R2_IPSI):
@@ -75,11 +74,11 @@ def main(argv=None) -> None:
             params = rollout.batch_params(p, args.runs).replace(velocity=jnp.asarray(velocity))
             rec = jax.device_get(rs.run_batch(params, cfg, keys)[0])
             steps = np.array(pool.map(steps_of, list(np.asarray(rec.swinging)), chunksize=8))
-            within = (steps >= 1) & (steps <= rs.MAX_STEPS)
+            within = rs.within_steps(steps)
             row = {
                 "r1_contra": r1c, "r2_contra": r2c, "r3_contra": r3c, "r2_ipsi": r2i,
                 "within_5_steps": float(within.mean()),
-                "within_10_steps": float(((steps >= 1) & (steps <= 10)).mean()),
+                "within_10_steps": float(rs.within_steps(steps, 10).mean()),
                 "never": float((steps < 0).mean()),
                 "fell": float(np.asarray(rec.fell).any(axis=1).mean()),
                 "per_velocity": {f"{v}": float(within[velocity == v].mean()) for v in rs.VELOCITIES},

@@ -126,8 +126,7 @@ def _swing_records(params: Params, keys: jax.Array):
 
 def score(thetas: list[dict], runs: int, seed: int, pool, chunk: int = 16384) -> list[dict]:
     """Random-start scores of every variant on ``runs`` draws of ``seed`` (scenario layout)."""
-    velocity = np.resize(np.repeat(rs.VELOCITIES, -(-runs // len(rs.VELOCITIES))), runs)
-    keys = jax.vmap(lambda i: jax.random.fold_in(jax.random.key(seed), i))(jnp.arange(runs))
+    velocity, keys = rs.draws(runs, seed)
     per_chunk = max(chunk // runs, 1)
     out = []
     for c in range(0, len(thetas), per_chunk):
@@ -141,11 +140,11 @@ def score(thetas: list[dict], runs: int, seed: int, pool, chunk: int = 16384) ->
         steps = np.array(pool.map(levers.steps_of, list(sw), chunksize=64))
         for g in range(len(group)):
             s, f = steps[g * runs : (g + 1) * runs], fell[g * runs : (g + 1) * runs]
-            within = (s >= 1) & (s <= rs.MAX_STEPS)
+            within = rs.within_steps(s)
             out.append({
                 "within_5_steps": float(within.mean()),
                 "within_5_steps_95ci": list(rs.wilson_interval(int(within.sum()), runs)),
-                "within_10_steps": float(((s >= 1) & (s <= 10)).mean()),
+                "within_10_steps": float(rs.within_steps(s, 10).mean()),
                 "fell": float(f.mean()),
                 "per_velocity": {f"{v}": float(within[velocity == v].mean()) for v in rs.VELOCITIES},
                 "steps_hist": np.bincount(np.where(s < 0, 0, np.minimum(s, 20)), minlength=21).tolist(),
@@ -162,8 +161,9 @@ def contra_rule2_window(a: float, b: float, d: float):
         r, cfg = rest[-2], rest[-1]
         lo = a - b * r.velocity_scale * jnp.abs(velocity)
         contra = (1.0 - swinging) * gates.window(time_in_state, lo, lo + d, cfg, 0.1)
-        ipsi = rules.rule2(swinging, time_in_state, r, cfg) * (1.0 - CONTRA)
-        return shifts.at[1].set(ipsi + r.r2_shift * CONTRA * contra[:, None])
+        # Rule 2 (index 1): the ipsilateral edges keep the dense result, the contralateral
+        # ones get the window above.
+        return shifts.at[1].set(shifts[1] * (1.0 - CONTRA) + r.r2_shift * CONTRA * contra[:, None])
 
     return all_shifts
 
@@ -184,6 +184,14 @@ def probe_contra_rule2(windows: str, runs: int, seed: int, pool) -> list[dict]:
     return rows
 
 
+def _provenance() -> dict:
+    """Device and UTC time for an output JSON."""
+    return {
+        "device": str(jax.devices()[0].device_kind),
+        "date_utc": time.strftime("%Y-%m-%dT%H:%MZ", time.gmtime()),
+    }
+
+
 def rescore(args) -> None:
     """Scores of earlier search variants (``--rescore FILE:i,j``) on further independent draws."""
     path, indices = args.rescore.rsplit(":", 1)
@@ -192,9 +200,7 @@ def rescore(args) -> None:
     idx = [int(i) for i in indices.split(",")]
     thetas = [found[i]["theta"] for i in idx]
     doc = {"what": f"rescore of {os.path.basename(path)} variants", "indices": idx,
-           "thetas": thetas, "runs": args.check_runs, "scores": {},
-           "device": str(jax.devices()[0].device_kind),
-           "date_utc": time.strftime("%Y-%m-%dT%H:%MZ", time.gmtime())}  # fmt: skip
+           "thetas": thetas, "runs": args.check_runs, "scores": {}, **_provenance()}  # fmt: skip
     os.environ["JAX_PLATFORMS"] = "cpu"
     with mp.get_context("spawn").Pool(args.workers) as pool:
         for seed in map(int, args.seeds.split(",")):
@@ -230,8 +236,7 @@ def main(argv=None) -> None:
             rows = probe_contra_rule2(args.contra_r2, args.check_runs, args.check_seed, pool)
         doc = {"what": "contralateral rule-2 window probe on tuned_coupled", "baseline": base,
                "runs": args.check_runs, "seed": args.check_seed, "probes": rows,
-               "device": str(jax.devices()[0].device_kind),
-               "date_utc": time.strftime("%Y-%m-%dT%H:%MZ", time.gmtime())}  # fmt: skip
+               **_provenance()}  # fmt: skip
         with open(args.out, "w") as f:
             json.dump(doc, f, indent=1)
         return
@@ -242,8 +247,7 @@ def main(argv=None) -> None:
     unit = qmc.Sobol(len(names), scramble=True, seed=args.sobol_seed).random(args.variants)
     thetas = [BASE] + [dict(zip(names, map(float, qmc.scale(u[None], lo, hi)[0]))) for u in unit]
     doc = {
-        "what": __doc__.split("\n\n")[0], "device": str(jax.devices()[0].device_kind),
-        "date_utc": time.strftime("%Y-%m-%dT%H:%MZ", time.gmtime()), "space": SPACE,
+        "what": __doc__.split("\n\n")[0], **_provenance(), "space": SPACE,
         "search": {"runs": args.runs, "seed": args.seed, "spread": args.spread}, "variants": [],
     }  # fmt: skip
     start = time.perf_counter()

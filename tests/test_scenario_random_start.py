@@ -113,15 +113,15 @@ def _record(r1_phase_of_time, duration=40.0, dt=0.01):
 def test_a_slowly_drifting_walk_is_locally_stable_at_once_but_converges_late():
     # R1 settles at 0.35 cycles at once, then drifts to 0.5 at 0.005 cycles per step.
     sw, dt = _record(lambda t: 0.35 + np.clip(t - 2.0, 0.0, 30.0) / 30.0 * 0.15)
-    assert pattern.steps_to_local_stability(sw, dt, 0) == 1
-    r = pattern.steps_to_convergence(sw, dt, 0)
+    r = pattern.steps_to_convergence(sw, dt, 0, local=True)
+    assert r["local_steps"] == 1
     assert r["stable"] and r["steps"] > random_start.MAX_STEPS  # 0.1 from 0.5 only after ~11 s
 
 
 def test_an_alternating_walk_is_not_locally_stable_until_it_settles():
     # R1 alternates between 0.3 and 0.6 cycles, step by step, for 10 s, then stays at 0.5.
     sw, dt = _record(lambda t: np.where(t < 10.0, np.where(np.floor(t) % 2 == 0, 0.3, 0.6), 0.5))
-    n = pattern.steps_to_local_stability(sw, dt, 0)
+    n = pattern.steps_to_convergence(sw, dt, 0, local=True)["local_steps"]
     assert n is not None and 9 <= n <= 11
 
 

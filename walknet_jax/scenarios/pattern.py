@@ -127,19 +127,22 @@ def first_matching_step(ok: np.ndarray) -> int | None:
     return int(bad[-1] + 2) if bad.size else 1
 
 
-def steps_to_convergence(swinging, dt, ref, *, leg_mask=None, t_min=0.0):
+def steps_to_convergence(swinging, dt, ref, *, leg_mask=None, t_min=0.0, local=False):
     """Steps of leg ``ref`` (from ``t_min`` s on) until the walk settles into its final pattern.
 
     Returns:
         dict with ``steps`` (1-based step from which every step matches the final pattern; None
         if the final pattern is not stable or there are fewer than ``N_FINAL + 1`` steps),
-        ``stable`` (bool), ``n_steps``, ``final_phases`` (6,), ``final_period_s``.
+        ``stable`` (bool), ``n_steps``, ``final_phases`` (6,), ``final_period_s``; with
+        ``local``, also ``local_steps`` (``first_self_consistent_step`` of the same steps).
     """
     mask = np.ones(6) if leg_mask is None else np.asarray(leg_mask, float)
     centre = rough_pattern(swinging, dt, ref, leg_mask=mask, last=N_FINAL, t_min=t_min)
     kw = {"leg_mask": mask, "t_min": t_min}
     _, periods, phases = step_patterns(swinging, dt, ref, centre, **kw)
     out = {"steps": None, "stable": False, "n_steps": int(periods.size)}
+    if local:  # reported, not judged; off by default (a third more host time per record)
+        out["local_steps"] = first_self_consistent_step(phases, periods, leg_mask=mask)
     out |= {"final_phases": np.full(6, np.nan), "final_period_s": np.nan}
     if periods.size < N_FINAL + 1:
         return out
@@ -151,14 +154,17 @@ def steps_to_convergence(swinging, dt, ref, *, leg_mask=None, t_min=0.0):
     return out
 
 
-def steps_to_local_stability(swinging, dt, ref, *, leg_mask=None, n_steps=LOCAL_STEPS):
-    """First step (1-based) from which ``n_steps`` consecutive steps of leg ``ref`` all match
-    their own mean pattern (module doc); None if no such run of steps exists."""
+def first_self_consistent_step(phases, periods, *, leg_mask=None, n_steps=LOCAL_STEPS):
+    """First step (1-based) from which ``n_steps`` consecutive steps all match their own mean
+    pattern (*local stability*, module doc); None if no such run of steps exists.
+
+    Args:
+        phases: (n, 6) step phases (cycles); periods: (n,) s (``step_patterns``).
+        leg_mask: (6,) legs that must match (default: all).
+    """
     mask = np.ones(6) if leg_mask is None else np.asarray(leg_mask, float)
-    centre = rough_pattern(swinging, dt, ref, leg_mask=mask, last=N_FINAL)
-    _, periods, phases = step_patterns(swinging, dt, ref, centre, leg_mask=mask)
     present = mask > 0.5
-    for n in range(periods.size - n_steps + 1):
+    for n in range(np.size(periods) - n_steps + 1):
         ph, per = phases[n : n + n_steps], periods[n : n + n_steps]
         if not np.all(np.isfinite(ph[:, present])):
             continue

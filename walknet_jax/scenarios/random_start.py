@@ -18,12 +18,13 @@ doc: the last 3 steps define the final pattern; converged from step n on when st
 later step match it, phases within 0.1 cycles and period within 15 %), so any stable attractor
 counts, not only the one reached from the default start. Beside it, and not judged, the scenario
 reports how many runs are *locally* stable from step 5 or earlier
-(``pattern.steps_to_local_stability``: 5 consecutive steps that match their own mean pattern,
-even if the walk later drifts to another phase), the weaker reading of "converging to a stable
-walking pattern". Velocities are 0.4–0.75 m/s, where both presets walk in a periodic pattern
-from their default start (``tuned`` does not settle at 0.3 m/s, ``tuned_coupled`` not at 0.2
-m/s; ``default_start_stable`` reports each velocity). A 99 % claim needs many runs: the verdict
-(``passed``) is given only for ≥ 1,000 runs, with the Wilson 95 % interval of the fraction.
+(``pattern.steps_to_convergence(…, local=True)``: 5 consecutive steps that match their own mean
+pattern, even if the walk later drifts to another phase), the weaker reading of "converging to a
+stable walking pattern". Velocities are 0.4–0.75 m/s, where both presets walk in a periodic
+pattern from their default start (``tuned`` does not settle at 0.3 m/s, ``tuned_coupled`` not at
+0.2 m/s; ``default_start_stable`` reports each velocity). A 99 % claim needs many runs: the
+verdict (``passed``) is given only for ≥ 1,000 runs, with the Wilson 95 % interval of the
+fraction.
 
 Measured (full version, 4,000 runs, 2026-12-14): ``tuned_coupled`` 98.75 % stable within 5 steps
 (95 % interval 98.4–99.1 %; 0.4 m/s 98.4 %, 0.5 m/s 99.6 %, 0.6 m/s 98.8 %, 0.75 m/s 98.2 %),
@@ -124,6 +125,7 @@ N_FULL, N_QUICK = 4000, 64
 #: Fewer runs cannot resolve a 99 % claim (64 of 64 converging: 95 % interval 94-100 %), so the
 #: quick version reports its numbers but never passes.
 MIN_RUNS_TO_JUDGE = 1000
+SEED = 5  # PRNG seed of the scenario's draws (sweeps use others for independent draws)
 PRESET = "tuned_coupled"  # judged
 COMPARE = "tuned"  # the default preset, on the same draws
 
@@ -176,14 +178,14 @@ def run_batch(params: Params, cfg: Config, keys: jax.Array):
 
 
 def analyse(swinging, dt, velocity) -> dict:
-    """Steps to convergence of every run, (B, T, 6) records → per-run arrays."""
-    res = [pattern.steps_to_convergence(sw, dt, 0) for sw in swinging]
+    """Steps to convergence (and to local stability) of every run, (B, T, 6) records → per-run
+    arrays."""
+    res = [pattern.steps_to_convergence(sw, dt, 0, local=True) for sw in swinging]
     steps = np.array([r["steps"] if r["steps"] is not None else -1 for r in res])
-    local = [pattern.steps_to_local_stability(sw, dt, 0) for sw in swinging]
     return {
         "velocity": np.asarray(velocity),
         "steps": steps,
-        "local_steps": np.array([-1 if n is None else n for n in local]),
+        "local_steps": np.array([-1 if (n := r["local_steps"]) is None else n for r in res]),
         "stable": np.array([r["stable"] for r in res]),
         "n_steps": np.array([r["n_steps"] for r in res]),
     }
@@ -203,28 +205,36 @@ def histogram(steps, velocity, path, compare_steps=None) -> Figure:
     if compare_steps is not None:
         ax.hist(np.where(compare_steps < 0, top, compare_steps), edges, histtype="step",
                 color="k", lw=1.2, label=f"{COMPARE}, all velocities")  # fmt: skip
-        title += f"{COMPARE} {100 * _within(compare_steps).mean():.2f} %, "
+        title += f"{COMPARE} {100 * within_steps(compare_steps).mean():.2f} %, "
     ax.axvline(MAX_STEPS + 0.5, color="k", ls="--", lw=1)
     ax.text(MAX_STEPS + 0.6, ax.get_ylim()[1] * 0.9, f"claim: ≤ {MAX_STEPS} steps", fontsize=8)
     ax.set_xticks(range(1, top + 1), [*map(str, range(1, top)), "never"], fontsize=7)
     ax.set_xlabel("steps of L1 until the final pattern is reached (count)")
     ax.set_ylabel("runs (count)")
-    title += f"{PRESET} {100 * _within(steps).mean():.2f} % stable within {MAX_STEPS} steps"
+    title += f"{PRESET} {100 * within_steps(steps).mean():.2f} % stable within {MAX_STEPS} steps"
     ax.set_title(title, fontsize=9)
     ax.legend(fontsize=8)
     fig.savefig(path, dpi=110)
     return fig
 
 
-def _within(steps, max_steps: int = MAX_STEPS) -> np.ndarray:
+def draws(n: int, seed: int = SEED) -> tuple[np.ndarray, jax.Array]:
+    """The layout of ``n`` random starts: (n,) velocities spread evenly over ``VELOCITIES``
+    (m/s) and (n,) PRNG keys ``fold_in(key(seed), i)``; ``seed`` 5 gives the scenario's own."""
+    velocity = np.resize(np.repeat(VELOCITIES, -(-n // len(VELOCITIES))), n)
+    keys = jax.vmap(lambda i: jax.random.fold_in(jax.random.key(seed), i))(jnp.arange(n))
+    return velocity, keys
+
+
+def within_steps(steps, max_steps: int = MAX_STEPS) -> np.ndarray:
     """Which runs converged within ``max_steps`` steps (``steps`` −1: never)."""
     return (steps >= 1) & (steps <= max_steps)
 
 
 def _fractions(res: dict, velocity: np.ndarray, fell: np.ndarray) -> dict:
     """Summary numbers of one preset's random starts (``analyse`` output)."""
-    within, within10 = _within(res["steps"]), _within(res["steps"], 2 * MAX_STEPS)
-    local = _within(res["local_steps"])  # reported, not judged (pattern module doc)
+    within, within10 = within_steps(res["steps"]), within_steps(res["steps"], 2 * MAX_STEPS)
+    local = within_steps(res["local_steps"])  # reported, not judged (pattern module doc)
     per_v = {}
     for v in VELOCITIES:
         sel = velocity == v
@@ -268,8 +278,7 @@ def run(out: Path, quick: bool) -> ScenarioResult:
     n = N_QUICK if quick else N_FULL
     cfg = Config(duration=DURATION)
     dt = cfg.ctrl_dt
-    velocity = np.resize(np.repeat(VELOCITIES, -(-n // len(VELOCITIES))), n)
-    keys = jax.vmap(lambda i: jax.random.fold_in(jax.random.key(5), i))(jnp.arange(n))
+    velocity, keys = draws(n)
     found = {}
     for name in (PRESET, COMPARE):
         params = rollout.batch_params(presets.get_preset(name), n)
