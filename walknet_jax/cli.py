@@ -6,12 +6,12 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 
 from walknet_jax import presets
+from walknet_jax.sweep_records import HELP as RECORDS_HELP
 
 PRESET_HELP = (
     f"parameter preset: {', '.join(presets.PRESETS)} (default {presets.DEFAULT_PRESET!r}, the preset "
@@ -59,19 +59,21 @@ def _config(args):
     return Config(body=args.body, swing_net=args.swing_net, duration=args.duration)
 
 
-def _figures(record, summary, cfg, out: Path, transient: float, title: str) -> list[Path]:
+def _figures(ds, summary, cfg, out: Path, transient: float, title: str) -> list[Path]:
     from walknet_jax import legs, plots
 
     written = []
     dt = cfg.ctrl_dt * cfg.record_stride
-    # Footfall diagrams: slowest, middle and fastest velocity (first start posture each).
-    order = summary.sort_values(["velocity", "run"]).drop_duplicates("velocity")
+    # Footfall diagrams: slowest, middle and fastest velocity (first start posture each, of
+    # the runs that kept their records).
+    order = summary[summary["has_record"]].sort_values(["velocity", "run"])
+    order = order.drop_duplicates("velocity")
     picks = order.iloc[[0, len(order) // 2, -1]] if len(order) >= 3 else order
     for _, row in picks.iterrows():
         i = int(row["run"])
         path = out / f"footfall_v{row['velocity']:.3f}.png"
         plots.footfall_diagram(
-            record.swinging[i],
+            ds["swinging"].isel(run=i).values,
             dt,
             leg_mask=legs.parse_mask(row["amputated"]),
             t_start=transient,
@@ -80,7 +82,7 @@ def _figures(record, summary, cfg, out: Path, transient: float, title: str) -> l
             path=path,
         )
         written.append(path)
-    if len(order) > 1:
+    if summary["velocity"].nunique() > 1:
         path = out / "continuum.png"
         plots.continuum_map(summary["velocity"].to_numpy(), summary, path=path, title=title)
         written.append(path)
@@ -142,42 +144,67 @@ def cmd_run(args) -> int:
     return 0
 
 
+def _run_engine(spec, out: Path, args, replace_other: bool):
+    """``sweep_engine.run_spec`` with the CLI's errors; ``replace_other``: a store of another
+    spec in ``out`` is replaced (else refused)."""
+    from walknet_jax import sweep_engine
+
+    overwrite = getattr(args, "overwrite", False)
+    if replace_other and not overwrite:
+        stored = sweep_engine.stored_spec_hash(out)
+        overwrite = stored is not None and stored != spec.hash
+    try:
+        return sweep_engine.run_spec(
+            spec, out, chunk_size=args.chunk, progress=not args.no_progress, overwrite=overwrite
+        )
+    except sweep_engine.SweepError as err:
+        raise SystemExit(f"error: {err}") from None
+
+
+def _speed_line(res) -> str:
+    """``… in W s (R runs/s, E M env-steps/s, compile C s)`` of a SweepResult."""
+    return (
+        f"in {res.wall_s:.1f} s ({res.runs_per_s:.1f} runs/s, "
+        f"{res.env_steps_per_s / 1e6:.3g} M env-steps/s, compile {res.compile_s:.1f} s)"
+    )
+
+
 def _sweep(args, masks, name: str) -> int:
-    from walknet_jax import io, sweep
+    import jax
+
+    from walknet_jax import legs, sweep, sweep_engine
+    from walknet_jax.sweep_spec import SpecError, SweepSpec
 
     cfg = _config(args)
-    params = presets.get_preset(args.preset)
     try:
         spec = args.velocities
         if spec is None:  # 16 velocities over the preset's documented range
             lo, hi = presets.VELOCITY_RANGE[args.preset]
             spec = f"{lo}:{hi}:16"
         velocities = sweep.parse_values(spec)
-        batched, table = sweep.grid(params, velocities, args.seeds, masks=masks, seed=args.seed)
-    except ValueError as err:
+        sweep.validate_velocities(velocities)
+        spec = SweepSpec(
+            name=name,
+            preset=args.preset,
+            body=args.body,
+            swing_net=args.swing_net,
+            duration=args.duration,
+            transient=args.transient,
+            velocities=tuple(velocities),
+            masks=tuple(legs.mask_name(m) for m in (masks or [np.ones(6)])),
+            seeds=args.seeds,
+            seed=args.seed,
+            records=args.records,
+        )
+    except (ValueError, SpecError) as err:
         raise SystemExit(f"error: {err}") from None
-    start = time.perf_counter()
-    record = sweep.run_batched(
-        batched, cfg, chunk_size=args.chunk, progress=not args.no_progress, seed=args.seed
-    )
-    wall = time.perf_counter() - start
-    summary = sweep.summarize_record(record, cfg, table, args.preset, args.transient)
+    n_dev = len(jax.local_devices())
+    args.chunk = -(-args.chunk // n_dev) * n_dev  # a multiple of the device count
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    summary.to_csv(out / "summary.csv", index=False)
-    ds = io.records_to_dataset(
-        record,
-        cfg,
-        summary,
-        preset=args.preset,
-        seed=args.seed,
-        sweep=name,
-        velocities=velocities.tolist(),
-        seeds=args.seeds,
-        wall_time_s=wall,
-    )
-    io.write_dataset(ds, out / "dataset.zarr")
-    figures = _figures(record, summary, cfg, out, args.transient, f"{args.preset}, {args.body}")
+    res = _run_engine(spec, out, args, replace_other=True)
+    summary = res.summary
+    ds = sweep_engine.open_dataset(out)
+    figures = _figures(ds, summary, cfg, out, args.transient, f"{args.preset}, {args.body}")
     if name == "amputation":
         from walknet_jax import plots
 
@@ -189,8 +216,8 @@ def _sweep(args, masks, name: str) -> int:
         plots.amputation_matrix(table_, path=out / "amputation_matrix.png")
         figures.append(out / "amputation_matrix.png")
     print(
-        f"{len(summary)} runs in {wall:.1f} s ({len(summary) / wall:.1f} runs/s); wrote {out / 'summary.csv'}, "
-        f"{out / 'dataset.zarr'}, " + ", ".join(str(f) for f in figures)
+        f"{len(summary)} runs {_speed_line(res)}; records: {res.records}; wrote "
+        f"{out / 'summary.csv'}, {res.path}, " + ", ".join(str(f) for f in figures)
     )
     return 0
 
@@ -217,25 +244,18 @@ def cmd_sweep_spec(args) -> int:
     out = Path(args.out)
     try:
         spec = load_spec(args.file)
-        if args.preset is not None:
-            spec = SweepSpec.from_dict(spec.to_dict() | {"preset": args.preset})
+        changes = {"preset": args.preset, "records": args.records}
+        changes = {k: v for k, v in changes.items() if v is not None}
+        if changes:
+            spec = SweepSpec.from_dict(spec.to_dict() | changes)
     except (OSError, SpecError) as err:
         raise SystemExit(f"error: {err}") from None
     if args.resume and not (out / sweep_engine.STORE).exists():
         raise SystemExit(f"error: --resume: {out / sweep_engine.STORE} does not exist")
-    try:
-        res = sweep_engine.run_spec(
-            spec,
-            out,
-            chunk_size=args.chunk,
-            progress=not args.no_progress,
-            overwrite=args.overwrite,
-        )
-    except sweep_engine.SweepError as err:
-        raise SystemExit(f"error: {err}") from None
+    res = _run_engine(spec, out, args, replace_other=False)
     print(
         f"{res.n_runs} runs, {res.chunks_run} of {res.n_chunks} chunks run now "
-        f"({res.chunks_skipped} already done) in {res.wall_s:.1f} s ({res.runs_per_s:.1f} runs/s); "
+        f"({res.chunks_skipped} already done) {_speed_line(res)}; records: {res.records}; "
         f"wrote {res.path}, {out / 'summary.csv'}, {out / 'spec.json'}"
     )
     return 0
@@ -351,7 +371,10 @@ def build_parser() -> argparse.ArgumentParser:
         )
         p.add_argument("--seeds", type=int, default=4, help="start postures per configuration")
         p.add_argument("--seed", type=int, default=0, help="base seed")
-        p.add_argument("--chunk", type=int, default=256, help="runs per compiled batch")
+        p.add_argument(
+            "--chunk", type=int, default=256, help="runs per compiled batch (default 256)"
+        )
+        p.add_argument("--records", default=None, help=RECORDS_HELP)
         if kind == "amputation":
             p.add_argument(
                 "--masks", default="all", help="'all' (22 masks, ≤ 2 legs) or L2,R3,L2+R3"
@@ -377,6 +400,9 @@ def build_parser() -> argparse.ArgumentParser:
         f"{presets.DEFAULT_PRESET!r})",
     )
     spec.add_argument("--chunk", type=int, default=None, help="runs per batch (default: auto)")
+    spec.add_argument(
+        "--records", default=None, help=RECORDS_HELP + "; overrides the spec's 'records'"
+    )
     spec.add_argument(
         "--resume", action="store_true", help="require an existing store in --out to continue"
     )

@@ -1,24 +1,30 @@
 """Sweep engine: a SweepSpec executed in chunks of one compiled, sharded program, into zarr.
 
-DESIGN §8. The runs of a :class:`~walknet_jax.sweep_spec.SweepSpec` are cut into chunks of
-``chunk_size`` runs (a multiple of the local device count; the last chunk is padded by repeating
-its last run). Every chunk goes through the same jitted, vmapped rollout, its batch axis sharded
-over all local devices (``jax.make_mesh`` + ``NamedSharding``): one compilation per sweep
-(:func:`compile_count` counts traces). Run ``i`` uses ``fold_in(key(seed), i)`` for its start
-posture, so its result does not depend on chunking or device count.
+DESIGN §8–9. The runs of a :class:`~walknet_jax.sweep_spec.SweepSpec` are cut into chunks of
+``chunk_size`` runs (a multiple of the local device count; the last chunk is padded by
+repeating its last run). Every chunk goes through the same jitted program
+(``sweep_program.chunk_program``: the vmapped closed loop and the gait analysis of every run on
+the device), its batch axis sharded over all local devices (``jax.make_mesh`` +
+``NamedSharding``): one compilation per sweep (:func:`compile_count` counts traces). Run ``i``
+uses ``fold_in(key(seed), i)`` for its start posture, so its result does not depend on chunking
+or device count.
+
+Pipeline (:func:`run_chunks`): :func:`launch` dispatches chunk k + 1 before :func:`fetch` waits
+for chunk k, and a background writer (``sweep_writer``) writes chunk k − 1 and then its done
+flags, so neither the host's copies nor the zarr writes hold up the device. Only the summary
+rows and the chosen records (``SweepSpec.records``, ``sweep_records``) leave the device.
 
 Storage (``OUT/dataset.zarr``, zarr format 2, readable with ``xarray.open_zarr``): a template
 with every variable is written first, then each chunk's region, then its ``done`` flags (one
 file per chunk, written atomically last). Re-running the same spec skips done chunks and yields
 the identical dataset; a store made by a different spec (other hash) is refused. Per-run
-summary metrics (DESIGN §6.1, ``gait.summarize`` on the host) are variables of the store and
-``OUT/summary.csv`` (and ``summary.parquet`` when pyarrow is installed).
+summary metrics (DESIGN §6.1) are (run,) variables of the store and ``OUT/summary.csv`` (and
+``summary.parquet`` when pyarrow is installed); ``has_record`` says which runs have records.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import functools
 import json
 import math
 import os
@@ -28,23 +34,26 @@ import warnings
 from pathlib import Path
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 import pandas as pd
 import xarray as xr
 import zarr
 from tqdm.auto import tqdm
 
-from walknet_jax import gait, host_devices, io, legs
-from walknet_jax.rollout import simulate
+from walknet_jax import gait, host_devices, io, legs, sweep_program, sweep_records, sweep_writer
+from walknet_jax.struct import set_path
 from walknet_jax.sweep_spec import SweepSpec
+from walknet_jax.sweep_writer import ChunkResult
 
 STORE = "dataset.zarr"
-#: Most runs per device in one chunk (CPU: larger batches do not run faster).
-MAX_PER_DEVICE = {"cpu": 256, "gpu": 4096}
+#: Most runs per device in one chunk (CPU: ~2,048 per device is the fastest batch; GPU: the
+#: kinematic and MJX closed loops still gain up to 65,536, ``results/benchmarks.md``).
+MAX_PER_DEVICE = {"cpu": 1024, "gpu": 65536}
 #: Rough per-run working memory of one body's scan state, bytes (memory-aware chunk size).
 STATE_BYTES = {"kinematic": 64 * 1024, "mjx": 4 * 1024 * 1024}
-_TRACES = [0]
+#: Bytes per record sample and run: the sampled swing states, body x, margin (1·6 + 4 + 4) and
+#: the on-device gait analysis' scratch (a few (T, 6) float32 arrays).
+SAMPLE_BYTES = 14 + 4 * 6 * 4
 
 
 class SweepError(RuntimeError):
@@ -53,40 +62,20 @@ class SweepError(RuntimeError):
 
 def compile_count() -> int:
     """How many times the chunk program has been traced (= compiled) in this process."""
-    return _TRACES[0]
-
-
-@functools.partial(jax.jit, static_argnames=("cfg", "pose_stride", "random_start"))
-def _program(params, run_index, seed, *, cfg, pose_stride, random_start):
-    """One chunk: (B,) runs → what the analysis needs (B leading; T recorded samples)."""
-    _TRACES[0] += 1  # Python side effect: runs only while tracing
-    base = jax.random.key(seed)
-    keys = jax.vmap(lambda i: jax.random.fold_in(base, i))(run_index)
-    if random_start:  # as sweep.start_phases: 0 = AEP .. 1 = PEP, per run from its key
-        params = params.replace(start_phase=jax.vmap(lambda k: jax.random.uniform(k, (6,)))(keys))
-    rec = jax.vmap(lambda p, k: simulate(p, cfg, k)[1])(params, keys)
-    sub = slice(pose_stride - 1, None, pose_stride)
-    out = {k: getattr(rec, k)[:, sub] for k in ("foot_x", "x", "y", "yaw")}
-    return out | {
-        "swinging": (rec.swinging > 0.5).astype(jnp.uint8),  # NaN → 0 (stance)
-        "body_x": rec.x,
-        "stability_margin": rec.stability_margin,
-        "start_phase": params.start_phase,
-        "fell": jnp.any(rec.fell > 0.5, axis=1),
-        "diverged": jnp.any(rec.diverged > 0.5, axis=1),
-    }
+    return sweep_program.trace_count()
 
 
 def auto_chunk_size(spec: SweepSpec, n_runs: int, devices=None, memory_bytes=None) -> int:
     """Memory-aware chunk size: a multiple of the device count, ≤ needed for ``n_runs``.
 
-    Per run: the full Record (48 float32 per sample, twice: device and host) plus the body's
-    scan state; the budget is half the device memory (GPU) or a quarter of the host RAM.
+    Per run: the sampled record and the analysis' scratch on the device
+    (:data:`SAMPLE_BYTES` per sample) plus the body's scan state; the budget is half the
+    device memory (GPU) or a quarter of the host RAM. The chunks are balanced: the fewest
+    chunks of at most that size, all of one size.
     """
     devices = devices or jax.local_devices()
     n_dev, kind = len(devices), devices[0].platform
-    n_rec = spec.config().n_steps // spec.record_stride
-    per_run = 2 * 48 * 4 * n_rec + STATE_BYTES[spec.body]
+    per_run = SAMPLE_BYTES * (spec.config().n_steps // spec.record_stride) + STATE_BYTES[spec.body]
     if memory_bytes is None:
         stats = devices[0].memory_stats() if kind != "cpu" else None
         if stats and "bytes_limit" in stats:
@@ -94,15 +83,44 @@ def auto_chunk_size(spec: SweepSpec, n_runs: int, devices=None, memory_bytes=Non
         else:
             memory_bytes = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") // 4
     per_device = int(np.clip(memory_bytes // (per_run * n_dev), 1, MAX_PER_DEVICE.get(kind, 4096)))
-    return min(per_device, math.ceil(n_runs / n_dev)) * n_dev
+    n_chunks = math.ceil(n_runs / (per_device * n_dev))
+    return math.ceil(math.ceil(n_runs / n_chunks) / n_dev) * n_dev
 
 
-def iter_chunks(spec, plan, chunk_size, chunks, devices=None, order=None):
-    """Yield ``(chunk index, global runs (b,), host outputs)`` for the chunks, in order.
+# ------------------------------------------------------------------------ the chunk pipeline
+@dataclasses.dataclass
+class Runner:
+    """What every chunk of one sweep shares on the device (built once by :func:`prepare`).
 
-    Chunk ``c`` holds the runs ``order[c·chunk_size : (c+1)·chunk_size]`` (``order`` default:
-    all runs), padded to ``chunk_size``. The next chunk is dispatched before the current one is
-    fetched, so device work and host work overlap.
+    Attributes:
+        spec, plan: the sweep; order: (n,) runs in execution order; chunk_size: runs per chunk.
+        layout: the chunk program's static settings; batch, replicated: shardings.
+        base: the preset's Params broadcast to the chunk, on the devices (the leaves that vary
+            between runs are replaced per chunk); seed: () uint32 on the devices.
+        has_record: (n_runs,) bool, runs that keep records; lanes: record lanes per chunk (R).
+        compile_s: seconds spent tracing and compiling the chunk program so far.
+    """
+
+    spec: SweepSpec
+    plan: object
+    order: np.ndarray
+    chunk_size: int
+    layout: sweep_program.Layout
+    batch: object
+    replicated: object
+    base: object
+    seed: object
+    has_record: np.ndarray
+    lanes: int
+    compile_s: float = 0.0
+
+
+def prepare(spec, plan, chunk_size, devices=None, order=None, records="store") -> Runner:
+    """Validate the chunking and put what all chunks share on the devices.
+
+    Args:
+        records: ``'store'`` (the spec's records choice: ``all``, ``none`` or a subset) or
+            ``'full'`` (every lane's whole record, for :func:`run_in_memory`).
     """
     devices = devices or jax.local_devices()
     if chunk_size < 1 or chunk_size % len(devices):
@@ -110,25 +128,87 @@ def iter_chunks(spec, plan, chunk_size, chunks, devices=None, order=None):
             f"chunk_size must be a positive multiple of the {len(devices)} devices, got {chunk_size}"
         )
     batch, replicated = host_devices.mesh_sharding(devices)
-    cfg, base = spec.config(), spec.base_params()
     order = np.arange(plan.n_runs) if order is None else np.asarray(order, int)
-    static = {"cfg": cfg, "pose_stride": spec.pose_stride, "random_start": spec.random_start}
+    has_record = spec.record_mask() if records == "store" else np.ones(plan.n_runs, bool)
+    per_chunk = np.add.reduceat(has_record[order], np.arange(0, order.size, chunk_size))
+    mode = {"all": "all", "none": "none"}.get(sweep_records.canonical(has_record), "subset")
+    layout = sweep_program.Layout(
+        cfg=sweep_program.sweep_config(spec, plan),
+        pose_stride=spec.pose_stride,
+        random_start=spec.random_start,
+        dt=spec.config().ctrl_dt * spec.record_stride,
+        transient=float(spec.transient),
+        records="full" if records == "full" else mode,
+    )
+    base = jax.tree_util.tree_map(
+        lambda x: jax.device_put(np.broadcast_to(x, (chunk_size,) + x.shape), batch),
+        spec.base_params(),
+    )
     seed = jax.device_put(np.uint32(spec.seed), replicated)
+    lanes = int(per_chunk.max()) if mode == "subset" else 1
+    return Runner(spec, plan, order, chunk_size, layout, batch, replicated, base, seed,
+                  has_record, lanes)  # fmt: skip
 
-    def launch(c):
-        runs = order[c * chunk_size : (c + 1) * chunk_size]
-        idx = np.concatenate([runs, np.full(chunk_size - runs.size, runs[-1])])  # pad
-        params = jax.device_put(spec.chunk_params(plan, idx, base), batch)
-        index = jax.device_put(idx.astype(np.uint32), batch)
-        return c, runs, _program(params, index, seed, **static)
 
+def launch(r: Runner, c: int):
+    """Dispatch chunk ``c`` (asynchronous); returns ``(c, runs, record runs, device output)``.
+
+    The chunk's runs are padded to ``chunk_size`` by repeating its last run.
+    """
+    runs = r.order[c * r.chunk_size : (c + 1) * r.chunk_size]
+    idx = np.concatenate([runs, np.full(r.chunk_size - runs.size, runs[-1])])
+    params = r.base
+    leaves = r.spec.chunk_leaves(r.plan, idx, r.spec.base_params())
+    for path, leaf in jax.device_put(leaves, r.batch).items():
+        params = set_path(params, path, leaf)
+    lanes = np.flatnonzero(r.has_record[runs])
+    padded = np.zeros(r.lanes, np.int32)  # (R,) lanes whose records return ('subset')
+    if r.layout.records == "subset":
+        padded[: lanes.size] = lanes
+    args = (params, jax.device_put(idx.astype(np.uint32), r.batch))
+    args += (jax.device_put(padded, r.replicated), r.seed)
+    start, traces = time.perf_counter(), compile_count()
+    out = sweep_program.chunk_program(*args, layout=r.layout)
+    if compile_count() > traces:  # this call traced and compiled (synchronously)
+        r.compile_s += time.perf_counter() - start
+    return c, runs, runs[lanes], out
+
+
+def fetch(r: Runner, launched) -> ChunkResult:
+    """Wait for a launched chunk and bring its rows (and records) to the host, padding cut."""
+    c, runs, record_runs, out = launched
+    host = jax.device_get(out)  # the only device → host copy of the chunk
+    b, k = runs.size, record_runs.size
+    from walknet_jax import gait_device
+
+    summary = {name: np.asarray(host[name])[:b] for name in gait_device.SUMMARY_COLUMNS}
+    names = set(host) - set(summary) - {"start_phase"}
+    if r.layout.records == "full":
+        names |= {"fell", "diverged"}
+    width = b if r.layout.records in ("all", "full") else k
+    records = {name: np.asarray(host[name])[:width] for name in sorted(names)}
+    return ChunkResult(c, runs, summary, np.asarray(host["start_phase"])[:b], record_runs, records)
+
+
+def iter_chunks(spec, plan, chunk_size, chunks, devices=None, order=None, records="store"):
+    """Yield the :class:`ChunkResult` of each of ``chunks``, in order.
+
+    Chunk ``c`` holds the runs ``order[c·chunk_size : (c+1)·chunk_size]`` (``order`` default:
+    all runs). The next chunk is dispatched before the current one is fetched, so the device
+    never waits for the host.
+    """
+    r = prepare(spec, plan, chunk_size, devices, order, records)
+    yield from pipeline(r, chunks)
+
+
+def pipeline(r: Runner, chunks):
+    """:func:`launch` chunk k + 1, then :func:`fetch` chunk k, for each of ``chunks``."""
     chunks = list(chunks)
-    pending = launch(chunks[0]) if chunks else None
+    pending = launch(r, chunks[0]) if chunks else None
     for k in range(len(chunks)):
-        c, runs, out = pending
-        pending = launch(chunks[k + 1]) if k + 1 < len(chunks) else None
-        host = jax.device_get(out)
-        yield c, runs, {key: np.asarray(v)[: runs.size] for key, v in host.items()}
+        current = pending
+        pending = launch(r, chunks[k + 1]) if k + 1 < len(chunks) else None
+        yield fetch(r, current)
 
 
 def run_in_memory(spec: SweepSpec, runs=None, chunk_size=None, devices=None) -> dict:
@@ -142,56 +222,52 @@ def run_in_memory(spec: SweepSpec, runs=None, chunk_size=None, devices=None) -> 
     Returns:
         dict of arrays (len(runs), ...): ``swinging`` (T, 6) uint8, ``body_x`` and
         ``stability_margin`` (T,) m, ``foot_x`` (T_pose, 6) m, ``x, y`` (T_pose,) m, ``yaw``
-        (T_pose,) rad, ``start_phase`` (6,), ``fell`` and ``diverged`` (bool).
+        (T_pose,) rad, ``start_phase`` (6,), ``fell`` and ``diverged`` (bool); and
+        ``summary``, the runs' summary rows (DataFrame, DESIGN §6.1 columns).
     """
+    from walknet_jax import gait_device
+
     plan = spec.plan()
     order = np.arange(plan.n_runs) if runs is None else np.asarray(runs, int)
     chunk = chunk_size or auto_chunk_size(spec, order.size, devices)
     chunks = range(math.ceil(order.size / chunk))
-    parts = [out for _, _, out in iter_chunks(spec, plan, chunk, chunks, devices, order)]
-    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+    parts = list(iter_chunks(spec, plan, chunk, chunks, devices, order, records="full"))
+    out = {k: np.concatenate([p.records[k] for p in parts]) for k in parts[0].records}
+    out["start_phase"] = np.concatenate([p.start_phase for p in parts])
+    rows = {k: np.concatenate([p.summary[k] for p in parts]) for k in parts[0].summary}
+    return out | {"summary": gait_device.to_frame(rows)}
 
 
 # ---------------------------------------------------------------------------------- storage
-def summarize_chunk(spec: SweepSpec, masks: np.ndarray, out: dict) -> list[dict]:
-    """DESIGN §6.1 summary per run of one chunk (host, ``gait.summarize``); NaN if diverged."""
-    dt, rows = spec.config().ctrl_dt * spec.record_stride, []
-    for i in range(out["swinging"].shape[0]):
-        row = gait.summarize(
-            out["swinging"][i],
-            dt,
-            leg_mask=masks[i],
-            body_x=out["body_x"][i],
-            stability_margin=out["stability_margin"][i],
-            fell=out["fell"][i],
-            diverged=out["diverged"][i],
-            transient=spec.transient,
-        )
-        if row["diverged"]:
-            row = {k: (np.nan if isinstance(v, float) else v) for k, v in row.items()}
-            row |= {"n_steps": 0, "gait_class": "undefined", "gait_class_delay": "undefined"}
-        rows.append(row)
-    return rows
+def summary_dtypes() -> dict:
+    """Store dtype of every summary column (``gait_device.SUMMARY_COLUMNS`` order): floats
+    float32 (the device's precision), counts int32, flags uint8, gait classes text."""
+    from walknet_jax import gait_device
+
+    probe = gait.summarize(np.zeros((4, 6)), 0.01, body_x=np.zeros(4), transient=0.0)
+    kinds = {bool: "u1", int: "i4", float: "f4", str: "<U24"}
+    return {k: np.dtype(kinds[type(probe[k])]) for k in gait_device.SUMMARY_COLUMNS}
 
 
-def _summary_dtypes(spec: SweepSpec) -> dict:
-    n = spec.config().n_steps // spec.record_stride
-    out = {"swinging": np.zeros((1, n, 6), np.uint8), "body_x": np.zeros((1, n))}
-    out |= {"stability_margin": np.zeros((1, n)), "fell": [False], "diverged": [False]}
-    row = summarize_chunk(spec, np.ones((1, 6)), out)[0]
-    kinds = {bool: "u1", int: "i8", float: "f8", str: "<U24"}
-    return {k: np.dtype(kinds[type(v)]) for k, v in row.items()}
+def summary_columns(spec: SweepSpec) -> list[str]:
+    """Columns of ``summary.csv``: run, preset, velocity, seed, amputated, the summary
+    columns, the rest of the plan's run table, ``has_record``."""
+    first = ["run", "preset", "velocity", "seed", "amputated"]
+    cols = first + list(summary_dtypes()) + list(spec.plan().table.columns) + ["has_record"]
+    return list(dict.fromkeys(cols))  # unique, in order
 
 
 def _create_store(path: Path, spec: SweepSpec, plan, chunk: int, n_dev: int) -> zarr.Group:
     cfg, n = spec.config(), plan.n_runs
     n_t = cfg.n_steps // spec.record_stride
     dt = cfg.ctrl_dt * spec.record_stride
+    has_record = spec.record_mask()
+    stored = sweep_records.canonical(has_record)
     g = zarr.open_group(str(path), mode="w", zarr_format=2)
 
-    def add(name, dims, shape, dtype, attrs, data=None):
+    def add(name, dims, shape, dtype, attrs, data=None, run_chunk=chunk):
         dtype = np.dtype(dtype)
-        chunks = tuple(chunk if d == "run" else s for d, s in zip(dims, shape))
+        chunks = tuple(run_chunk if d == "run" else s for d, s in zip(dims, shape))
         fill = np.nan if dtype.kind == "f" else None
         a = g.create_array(name, shape=shape, chunks=chunks, dtype=dtype, fill_value=fill)
         a.attrs.update({"_ARRAY_DIMENSIONS": list(dims)} | attrs)
@@ -208,14 +284,20 @@ def _create_store(path: Path, spec: SweepSpec, plan, chunk: int, n_dev: int) -> 
         v = v.astype("<U24") if v.dtype == object else v
         add(col, ("run",), (n,), v.dtype, {"units": "m/s" if col == "velocity" else "1"}, v)
     add("leg_mask", ("run", "leg"), (n, 6), "u1", {"long_name": "leg present"}, plan.masks)
-    for name in ("swinging", "foot_x", "x", "y", "yaw"):
+    long = "run keeps full records (swinging, foot_x, x, y, yaw); its summary row always"
+    add("has_record", ("run",), (n,), "u1", {"long_name": long}, has_record)
+    # Records: chunks of the sweep's chunk size where every run keeps them, else one run per
+    # zarr chunk (only the kept runs are written; the others read as fill: NaN, swinging 0).
+    record_chunk = chunk if stored == "all" else 1
+    for name in sweep_program.RECORD_NAMES if stored != "none" else ():
         dims, units, long_name = io.RECORD_VARIABLES[name]
         dims = ("run",) + (dims if name == "swinging" else ("pose_time",) + dims[1:])
         shape = tuple({"run": n, "time": n_t, "pose_time": pose_t.size, "leg": 6}[d] for d in dims)
         dtype = "u1" if name == "swinging" else "f4"
-        add(name, dims, shape, dtype, {"units": units, "long_name": long_name})
+        attrs = {"units": units, "long_name": long_name}
+        add(name, dims, shape, dtype, attrs, run_chunk=record_chunk)
     add("start_phase", ("run", "leg"), (n, 6), "f4", {"long_name": "start posture, 0 AEP–1 PEP"})
-    for col, dtype in _summary_dtypes(spec).items():
+    for col, dtype in summary_dtypes().items():
         units = io.SUMMARY_UNITS.get(col, "" if dtype.kind == "U" else "1")
         add(col, ("run",), (n,), dtype, {"units": units, "long_name": f"summary: {col}"})
     add("done", ("run",), (n,), "u1", {"long_name": "run finished and written"})
@@ -231,6 +313,7 @@ def _create_store(path: Path, spec: SweepSpec, plan, chunk: int, n_dev: int) -> 
             n_runs=n,
             n_devices=n_dev,
             transient_s=spec.transient,
+            records=stored,
         )
     )
     zarr.consolidate_metadata(str(path))  # last: a store without .zmetadata is incomplete
@@ -240,6 +323,7 @@ def _create_store(path: Path, spec: SweepSpec, plan, chunk: int, n_dev: int) -> 
 def _open_store(path: Path, spec: SweepSpec, overwrite: bool) -> zarr.Group | None:
     if path.exists() and (overwrite or not (path / ".zmetadata").exists()):
         shutil.rmtree(path)  # overwrite, or a template interrupted before it was complete
+        shutil.rmtree(path.parent / sweep_writer.PARTS, ignore_errors=True)
     if not path.exists():
         return None
     for partial in path.rglob("*.partial"):  # temp files of a write killed mid-way
@@ -263,6 +347,9 @@ class SweepResult:
         n_runs, chunk_size, n_chunks: the sweep's size; chunks_run, chunks_skipped: this call.
         wall_s: wall time of this call, s; runs_per_s: runs executed per second of it.
         compiles: traces of the chunk program during this call (1 for a fresh process).
+        compile_s: seconds of that tracing and compiling (part of ``wall_s``).
+        records: which runs kept full records (``sweep_records.canonical``).
+        env_steps_per_s: control steps of one hexapod executed per second of ``wall_s``.
     """
 
     path: Path
@@ -275,6 +362,9 @@ class SweepResult:
     wall_s: float
     runs_per_s: float
     compiles: int
+    compile_s: float = 0.0
+    records: str = "all"
+    env_steps_per_s: float = float("nan")
 
 
 def run_spec(
@@ -295,7 +385,8 @@ def run_spec(
         chunk_size: runs per compiled batch, a multiple of the device count (default
             :func:`auto_chunk_size`); an existing store keeps the chunk size it was made with.
         progress: show a tqdm bar (runs, runs/s, ETA); overwrite: discard an existing store.
-        on_chunk: optional callback ``f(chunk_index, chunks_done, n_chunks)`` after each chunk.
+        on_chunk: optional callback ``f(chunk_index, chunks_done, n_chunks)`` after each chunk
+            is on disk (called from the writer thread).
         devices: devices to shard over (default all local devices).
 
     Raises:
@@ -334,19 +425,11 @@ def run_spec(
     done = np.asarray(group["done"][:], bool)
     todo = [c for c in range(n_chunks) if not done[c * chunk_size : (c + 1) * chunk_size].all()]
     n_todo = sum(min(chunk_size, n - c * chunk_size) for c in todo)
-    bar = tqdm(total=n, initial=n - n_todo, unit="run", desc=spec.name, disable=not progress)
-    for k, (c, runs, res) in enumerate(iter_chunks(spec, plan, chunk_size, todo, devices)):
-        a, b = runs[0], runs[-1] + 1
-        rows = pd.DataFrame(summarize_chunk(spec, plan.masks[a:b], res))
-        for name in ("swinging", "foot_x", "x", "y", "yaw", "start_phase"):
-            group[name][a:b] = res[name]
-        for col in rows.columns:
-            group[col][a:b] = rows[col].to_numpy().astype(group[col].dtype)
-        group["done"][a:b] = 1  # last: the chunk counts only once all of it is on disk
-        bar.update(b - a)
-        bar.set_postfix(chunk=f"{k + 1}/{len(todo)}")
-        if on_chunk is not None:
-            on_chunk(c, n_chunks - len(todo) + k + 1, n_chunks)
+    bar = tqdm(
+        total=n, initial=n - n_todo, unit="run", unit_scale=True, desc=spec.name,
+        disable=not progress, smoothing=0.1,
+    )  # fmt: skip
+    compile_s = run_chunks(spec, plan, group, out, chunk_size, todo, devices, bar, on_chunk)
     bar.close()
     summary = write_summary(out)
     wall = time.perf_counter() - start
@@ -361,7 +444,58 @@ def run_spec(
         wall_s=wall,
         runs_per_s=n_todo / wall if wall > 0 else float("nan"),
         compiles=compile_count() - traces0,
+        compile_s=compile_s,
+        records=group.attrs.get("records", "all"),
+        env_steps_per_s=n_todo * spec.config().n_steps / wall if wall > 0 else float("nan"),
     )
+
+
+def run_chunks(spec, plan, group, out, chunk_size, todo, devices, bar, on_chunk=None) -> float:
+    """Simulate, fetch and write the chunks ``todo`` into ``group``; returns compile seconds.
+
+    The device runs chunk k + 1 while the host fetches chunk k and a background
+    :class:`~walknet_jax.sweep_writer.ChunkWriter` writes chunk k − 1 (then its done flags).
+    """
+    if not todo:
+        return 0.0
+    from walknet_jax import gait_device
+
+    runner = prepare(spec, plan, chunk_size, devices)
+    columns, dtypes = summary_columns(spec), summary_dtypes()
+    table = plan.table.assign(preset=spec.preset, has_record=runner.has_record)
+    all_records = runner.layout.records == "all"
+    n_chunks, written = math.ceil(plan.n_runs / chunk_size), [n_chunks_done(group, chunk_size)]
+
+    def write(res: ChunkResult) -> None:
+        frame = sweep_writer.summary_frame(res, table, columns, dtypes, gait_device.GAIT_CLASSES)
+        sweep_writer.write_chunk(group, res, frame, out, all_records)
+        sweep_writer.mark_done(group, res)
+        written[0] += 1
+        bar.update(res.runs.size)
+        if on_chunk is not None:
+            on_chunk(res.chunk, written[0], n_chunks)
+
+    writer = sweep_writer.ChunkWriter(write)
+    try:
+        for res in pipeline(runner, todo):
+            writer.put(res)
+    finally:
+        writer.close()
+    return runner.compile_s
+
+
+def n_chunks_done(group, chunk_size: int) -> int:
+    """Chunks whose runs are all done in ``group``."""
+    done = np.asarray(group["done"][:], bool)
+    return sum(bool(done[a : a + chunk_size].all()) for a in range(0, done.size, chunk_size))
+
+
+def stored_spec_hash(out: str | Path) -> str | None:
+    """Spec hash of the complete store in ``out`` (None where there is none)."""
+    path = Path(out) / STORE
+    if not (path / ".zmetadata").exists():
+        return None
+    return zarr.open_group(str(path), mode="r", zarr_format=2).attrs.get("spec_hash")
 
 
 def open_dataset(out: str | Path) -> xr.Dataset:
@@ -371,19 +505,32 @@ def open_dataset(out: str | Path) -> xr.Dataset:
 
 
 def write_summary(out: str | Path) -> pd.DataFrame | None:
-    """``summary.csv`` (+ ``.parquet`` with pyarrow) from a complete store; None if unfinished."""
+    """``summary.csv`` (+ ``.parquet`` with pyarrow) from a complete store; None if unfinished.
+
+    The CSV is the chunks' part files in order (written as each chunk was stored; a missing
+    part, e.g. of a store from older code, is made from the store); the returned table is read
+    from the store.
+    """
+    out = Path(out)
     ds = open_dataset(out)
     if not bool(ds["done"].all()):
         return None
     spec = SweepSpec.from_dict(json.loads(ds.attrs["spec"]))
-    first = ["run", "preset", "velocity", "seed", "amputated"]
-    cols = first + list(_summary_dtypes(spec)) + list(spec.plan().table.columns)
-    cols = list(dict.fromkeys(c for c in cols if c in ds or c in first))  # unique, in order
-    df = ds[cols[:1] + cols[2:]].to_dataframe().reset_index()
-    df = df.astype({"fell": bool, "diverged": bool}).assign(preset=ds.attrs["preset"])[cols]
-    df.to_csv(Path(out) / "summary.csv", index=False)
+    cols = [c for c in summary_columns(spec) if c in ds or c == "preset"]
+    chunk = int(ds.attrs["chunk_size"])
+
+    def frame(a: int, b: int) -> pd.DataFrame:
+        df = ds[[c for c in cols if c != "preset"]].isel(run=slice(a, b)).to_dataframe()
+        df = df.reset_index().assign(preset=ds.attrs["preset"])[cols]
+        return df.astype({b: bool for b in sweep_writer.BOOLS})
+
+    def make_part(c: int) -> None:
+        sweep_writer.write_part(out, c, frame(c * chunk, (c + 1) * chunk))
+
+    sweep_writer.assemble_summary(out, math.ceil(ds.sizes["run"] / chunk), cols, make_part)
+    df = frame(0, ds.sizes["run"])
     try:
-        df.to_parquet(Path(out) / "summary.parquet", index=False)
+        df.to_parquet(out / "summary.parquet", index=False)
     except ImportError:
         pass  # pyarrow / fastparquet not installed: CSV only
     return df

@@ -26,7 +26,7 @@ import jax
 import numpy as np
 import pandas as pd
 
-from walknet_jax import legs, presets
+from walknet_jax import legs, presets, sweep_records
 from walknet_jax.struct import get_path, set_path
 from walknet_jax.sweep import MAX_SPEED
 from walknet_jax.types import Config, Params
@@ -132,6 +132,9 @@ class SweepSpec:
         sampling: ``'grid'``, ``'list'`` (axes zipped; length-1 axes broadcast) or ``'random'``.
         n_samples: configurations drawn by ``'random'`` sampling (each × ``seeds``).
         allow_nonfinite: let axis values be NaN/inf (robustness tests of the divergence flag).
+        records: which runs keep full records (``sweep_records``): ``None`` (default: all
+            below 100,000 runs, else a few for the footfall figures), ``'none'``, ``'all'``,
+            ``'every K'``, ``'runs I,J,…'`` or a list of run indices.
     """
 
     name: str = "sweep"
@@ -152,6 +155,7 @@ class SweepSpec:
     sampling: str = "grid"
     n_samples: int = 0
     allow_nonfinite: bool = False
+    records: str | tuple | None = None
 
     def __post_init__(self) -> None:
         fix = object.__setattr__
@@ -163,6 +167,8 @@ class SweepSpec:
             raise SpecError(f"SweepSpec.velocities / axes values must be numbers: {err}") from None
         fix(self, "axes", tuple(dataclasses.replace(a, values=v) for a, v in zip(axes, norm)))
         fix(self, "masks", tuple(self.masks))
+        if isinstance(self.records, list):
+            fix(self, "records", tuple(self.records))
         self.validate()
         fix(self, "masks", tuple(legs.mask_name(m) for m in self.mask_arrays()))
 
@@ -173,6 +179,7 @@ class SweepSpec:
         d["masks"] = list(self.masks)
         d["axes"] = [a.to_dict() for a in self.axes]
         d["duration"], d["transient"] = float(self.duration), float(self.transient)
+        d["records"] = list(self.records) if isinstance(self.records, tuple) else self.records
         return d
 
     def to_json(self, indent: int | None = 2) -> str:
@@ -188,9 +195,30 @@ class SweepSpec:
 
     @property
     def hash(self) -> str:
-        """16 hex digits of the SHA-256 of the canonical JSON (order and float-format stable)."""
-        canon = json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":"))
+        """16 hex digits of the SHA-256 of the canonical JSON (order and float-format stable).
+
+        ``records`` enters as what it stores (``sweep_records.canonical``), and not at all
+        where every run keeps its records: choices that store the same data hash the same.
+        """
+        d = self.to_dict()
+        stored = sweep_records.canonical(self.record_mask())
+        d.pop("records")
+        d |= {} if stored == "all" else {"records": stored}
+        canon = json.dumps(d, sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(canon.encode()).hexdigest()[:16]
+
+    @property
+    def n_runs(self) -> int:
+        """Runs of the sweep (as ``plan().n_runs``, without building the plan)."""
+        choices = [len(self.masks)] + [len(a.values) for a in self.all_axes()]
+        n_cfg = {"grid": math.prod(choices), "list": max(choices)}.get(self.sampling)
+        return (self.n_samples if n_cfg is None else n_cfg) * self.seeds
+
+    def record_mask(self) -> np.ndarray:
+        """(n_runs,) bool: the runs that keep full records (``records``)."""
+        return sweep_records.record_mask(
+            self.records, self.n_runs, lambda: self.plan().table["velocity"].to_numpy()
+        )
 
     def config(self) -> Config:
         """The static Config of every run (a sweep compiles once per Config)."""
@@ -249,6 +277,10 @@ class SweepSpec:
                 "list sampling zips the axes: masks and axes need "
                 f"one common length (or 1), got lengths {sorted(lengths)}",
             )
+        try:
+            sweep_records.check(self.records, self.n_runs)
+        except sweep_records.RecordsError as err:
+            raise SpecError(f"SweepSpec.records: {err}") from None
 
     def _check_axis(self, ax: Axis, field: str, base: Params) -> None:
         path, index = ax.split()
@@ -286,7 +318,15 @@ class SweepSpec:
 
     # ------------------------------------------------------------------ flattening
     def plan(self) -> Plan:
-        """Flatten to runs (grid / list / random) with per-run values; see :class:`Plan`."""
+        """Flatten to runs (grid / list / random) with per-run values; see :class:`Plan`.
+
+        Built once per spec and kept (do not mutate it).
+        """
+        if "_plan" not in self.__dict__:
+            object.__setattr__(self, "_plan", self._flatten())
+        return self.__dict__["_plan"]
+
+    def _flatten(self) -> Plan:
         axes, masks = self.all_axes(), self.mask_arrays()
         choices = [len(masks)] + [len(a.values) for a in axes]
         if self.sampling == "grid":
@@ -323,20 +363,30 @@ class SweepSpec:
             else:
                 table[ax.column] = column
         mask_arr = np.stack(masks)[pick[:, 0]]
-        table |= {"velocity": velocity, "amputated": [legs.mask_name(m) for m in mask_arr]}
+        names = np.asarray([legs.mask_name(m) for m in masks], object)
+        table |= {"velocity": velocity, "amputated": names[pick[:, 0]]}
         order = ["run", "velocity", "seed", "amputated", "config", "replicate"]
         df = pd.DataFrame(table)[order + [c for c in table if c not in order]]
         return Plan(table=df, values=values, masks=mask_arr.astype(np.float32))
+
+    def chunk_leaves(self, plan: Plan, idx: np.ndarray, base: Params | None = None) -> dict:
+        """The leaves that differ between runs, for runs ``idx``: dotted path → (len(idx), …)
+        float32 (``leg_mask`` and every axis' leaf; the other leaves are the preset's)."""
+        base = self.base_params() if base is None else base
+        n, leaves = len(idx), {"leg_mask": plan.masks[idx]}
+        for path, index, per_run in plan.values.values():
+            if path not in leaves:
+                leaf = get_path(base, path)
+                leaves[path] = np.array(np.broadcast_to(leaf, (n,) + leaf.shape))
+            leaves[path][(slice(None),) + index] = per_run[idx]
+        return leaves
 
     def chunk_params(self, plan: Plan, idx: np.ndarray, base: Params | None = None) -> Params:
         """Host-side batched Params (numpy, leading axis ``len(idx)``) of runs ``idx``."""
         base = self.base_params() if base is None else base
         n = len(idx)
         batched = jax.tree_util.tree_map(lambda x: np.broadcast_to(x, (n,) + x.shape), base)
-        batched = batched.replace(leg_mask=plan.masks[idx])
-        for path, index, per_run in plan.values.values():
-            leaf = np.array(get_path(batched, path))
-            leaf[(slice(None),) + index] = per_run[idx]
+        for path, leaf in self.chunk_leaves(plan, idx, base).items():
             batched = set_path(batched, path, leaf)
         return batched
 

@@ -1,0 +1,207 @@
+"""The compiled program of one sweep chunk: rollouts, on-device gait summaries, chosen records.
+
+DESIGN §8–9. A chunk of B runs goes through one jitted program: each run's closed loop
+(``rollout.closed_loop_step``) samples only what the analysis and the store need — the swing
+states, body x and stability margin every ``record_stride`` control steps, and the pose
+(``foot_x, x, y, yaw``) every ``pose_stride`` of those samples — then ``gait_device.summarize``
+(vmapped) turns every run into its DESIGN §6.1 summary row on the device. Only the rows and,
+where chosen, the records of some runs (``records='subset'``: the lanes ``record_lanes``)
+leave the device: in summary mode no (B, T) array reaches the host.
+
+The sweep's Config is specialised once for all its runs (:func:`sweep_config`: the union of
+``specialize.specialize`` over the runs' distinct controller Params), so every chunk runs the
+same compiled program (:func:`trace_count` counts traces = compilations).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from walknet_jax import controller, specialize
+from walknet_jax.bodies import get_body
+from walknet_jax.rollout import closed_loop_step, initial_state
+from walknet_jax.types import Config
+
+#: Record variables a sweep stores per run (dims after ``run``: ``time, leg`` or
+#: ``pose_time[, leg]``).
+RECORD_NAMES = ("swinging", "foot_x", "x", "y", "yaw")
+#: Params subtrees that ``specialize.specialize`` reads: axes under them need the union.
+SPECIALIZED = ("rules.", "motivation.", "rule6.", "swing_reflex.")
+#: Distinct controller Params specialised per batch in :func:`sweep_config`.
+SPECIALIZE_BLOCK = 4096
+_TRACES = [0]
+
+
+def trace_count() -> int:
+    """How many times the chunk program has been traced (= compiled) in this process."""
+    return _TRACES[0]
+
+
+@dataclasses.dataclass(frozen=True)
+class Layout:
+    """Static settings of the chunk program (hashable; another Layout compiles anew).
+
+    Attributes:
+        cfg: the sweep's specialised Config; pose_stride: record samples per pose sample.
+        random_start: draw run i's start posture from its key.
+        dt: record interval, s; transient: s discarded before statistics.
+        records: ``'none'``, ``'all'`` (every lane), ``'subset'`` (the lanes
+            ``record_lanes``) or ``'full'`` (every lane, also ``body_x``,
+            ``stability_margin``, ``fell``, ``diverged``: ``sweep_engine.run_in_memory``).
+    """
+
+    cfg: Config
+    pose_stride: int
+    random_start: bool
+    dt: float
+    transient: float
+    records: str
+
+
+def sample_rollout(params, cfg: Config, key, pose_stride: int) -> dict:
+    """One hexapod's closed loop, sampled for the sweep (T = ``n_steps // record_stride``).
+
+    Returns:
+        dict: ``swinging`` (T, 6) bool (NaN → stance), ``body_x`` (T,) m,
+        ``stability_margin`` (T,) m, ``foot_x`` (T // pose_stride, 6) m, ``x, y`` and ``yaw``
+        (T // pose_stride,) m and rad, ``fell`` and ``diverged`` () bool (at any sample).
+    """
+    body = get_body(cfg.body)
+    prepared = controller.prepare(params, cfg)  # loop-invariant, outside the time scan
+
+    def control(c, _):
+        return closed_loop_step(params, cfg, body, c, None, prepared), None
+
+    def record(state, _):
+        carry, fell, diverged = state
+        carry, _ = jax.lax.scan(control, carry, None, length=cfg.record_stride)
+        d = body.diagnostics(params, cfg, carry[1])
+        fell = fell | (jnp.asarray(d["fell"]) > 0.5)
+        diverged = diverged | (jnp.asarray(d["diverged"]) > 0.5)
+        out = {"swinging": carry[0].swinging > 0.5, "body_x": d["x"]}
+        return (carry, fell, diverged), out | {"stability_margin": d["stability_margin"]}
+
+    def pose_group(state, _):
+        state, out = jax.lax.scan(record, state, None, length=pose_stride)
+        d = body.diagnostics(params, cfg, state[0][1])
+        feet = body.sense(params, cfg, state[0][1]).foot_positions
+        return state, (out, {"foot_x": feet[:, 0], "x": d["x"], "y": d["y"], "yaw": d["yaw"]})
+
+    n_pose, tail = divmod(cfg.n_steps // cfg.record_stride, pose_stride)
+    state = (initial_state(params, cfg, key), jnp.zeros((), bool), jnp.zeros((), bool))
+    state, (out, pose) = jax.lax.scan(pose_group, state, None, length=n_pose)
+    out = jax.tree_util.tree_map(lambda a: a.reshape((-1,) + a.shape[2:]), out)
+    if tail:  # record samples after the last full pose group
+        state, rest = jax.lax.scan(record, state, None, length=tail)
+        out = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a, b]), out, rest)
+    return out | pose | {"fell": state[1], "diverged": state[2]}
+
+
+def summaries(rec: dict, leg_mask, dt: float, transient: float) -> dict:
+    """(B,) DESIGN §6.1 summary columns of a chunk (``gait_device.summarize``, vmapped).
+
+    A diverged run's row is undefined: floats NaN, ``n_steps`` 0, gait classes
+    ``'undefined'`` (``fell`` and ``diverged`` kept).
+    """
+    from walknet_jax import gait_device
+
+    def one(sw, mask, body_x, margin, fell, diverged):
+        return gait_device.summarize(
+            sw,
+            dt,
+            leg_mask=mask,
+            body_x=body_x,
+            stability_margin=margin,
+            fell=fell,
+            diverged=diverged,
+            transient=transient,
+        )
+
+    args = ("swinging", "body_x", "stability_margin", "fell", "diverged")
+    sw, body_x, margin, fell, div = (rec[k] for k in args)
+    rows = jax.vmap(one)(sw.astype(jnp.uint8), leg_mask, body_x, margin, fell, div)
+    undefined = gait_device.GAIT_CLASSES.index("undefined")
+
+    def undefined_if_diverged(name, v):
+        if name in ("fell", "diverged"):
+            return v
+        if jnp.issubdtype(v.dtype, jnp.floating):
+            return jnp.where(div, jnp.nan, v)
+        fill = undefined if name.startswith("gait_class") else 0
+        return jnp.where(div, jnp.asarray(fill, v.dtype), v)
+
+    return {k: undefined_if_diverged(k, v) for k, v in rows.items()}
+
+
+@functools.partial(jax.jit, static_argnames=("layout",))
+def chunk_program(params, run_index, record_lanes, seed, *, layout: Layout) -> dict:
+    """One chunk: (B,) runs → summary rows, start postures and the chosen records.
+
+    Args:
+        params: batched Params (B leading); run_index: (B,) uint32 global run indices;
+        record_lanes: (R,) int32 lanes of the chunk whose records are returned
+            (``layout.records == 'subset'``; else ignored); seed: () uint32 base seed.
+
+    Returns:
+        flat dict: every summary column (B,), ``start_phase`` (B, 6) and the records
+        :data:`RECORD_NAMES` ((R or B, …): ``swinging`` uint8, pose float32; none for
+        ``records='none'``; for ``'full'`` also ``body_x``, ``stability_margin`` (B, T)).
+    """
+    _TRACES[0] += 1  # Python side effect: runs only while tracing
+    base = jax.random.key(seed)
+    keys = jax.vmap(lambda i: jax.random.fold_in(base, i))(run_index)
+    if layout.random_start:  # as sweep.start_phases: 0 = AEP .. 1 = PEP, per run from its key
+        params = params.replace(start_phase=jax.vmap(lambda k: jax.random.uniform(k, (6,)))(keys))
+    rec = jax.vmap(lambda p, k: sample_rollout(p, layout.cfg, k, layout.pose_stride))(params, keys)
+    out = summaries(rec, params.leg_mask, layout.dt, layout.transient)
+    out["start_phase"] = params.start_phase
+    swinging = rec["swinging"].astype(jnp.uint8)
+    if layout.records == "full":
+        return out | rec | {"swinging": swinging}
+    if layout.records == "none":
+        return out
+    records = {k: rec[k] for k in RECORD_NAMES} | {"swinging": swinging}
+    if layout.records == "subset":
+        records = {k: v[record_lanes] for k, v in records.items()}
+    return out | records
+
+
+# ------------------------------------------------------------------ one Config for the sweep
+def sweep_config(spec, plan) -> Config:
+    """The spec's Config specialised for all its runs (``specialize.specialize``'s union).
+
+    Without an axis under :data:`SPECIALIZED` every run has the preset's controller Params;
+    otherwise the runs with distinct values there are specialised in blocks and merged.
+    """
+    cfg, base = spec.config(), spec.base_params()
+    columns = [
+        v[2].reshape(plan.n_runs, -1) for v in plan.values.values() if v[0].startswith(SPECIALIZED)
+    ]
+    if not columns:
+        return specialize.specialize(base, cfg)
+    _, distinct = np.unique(np.concatenate(columns, axis=1), axis=0, return_index=True)
+    blocks = np.array_split(np.sort(distinct), -(-distinct.size // SPECIALIZE_BLOCK))
+    cfgs = [specialize.specialize(spec.chunk_params(plan, b, base), cfg) for b in blocks]
+    return functools.reduce(_merge, cfgs)
+
+
+def _merge(a: Config, b: Config) -> Config:
+    """A Config valid for the runs of both specialised Configs (union of what they carry)."""
+    same_net = a.motivation_connections == b.motivation_connections
+    return a.replace(
+        rule_edges=tuple(sorted(set(a.rule_edges) | set(b.rule_edges))),
+        motivation_connections=tuple(
+            sorted(set(a.motivation_connections) | set(b.motivation_connections))
+        ),
+        motivation_weights=a.motivation_weights
+        if same_net and a.motivation_weights == b.motivation_weights
+        else None,
+        rule6=False if a.rule6 is False and b.rule6 is False else None,
+        swing_reflexes=False if a.swing_reflexes is False and b.swing_reflexes is False else None,
+        pep_jitter=False if a.pep_jitter is False and b.pep_jitter is False else None,
+    )
