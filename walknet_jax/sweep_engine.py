@@ -99,6 +99,8 @@ class Runner:
             between runs are replaced per chunk); seed: () uint32 on the devices.
         has_record: (n_runs,) bool, runs that keep records; lanes: record lanes per chunk (R).
         compile_s: seconds spent tracing and compiling the chunk program so far.
+        timeline: chunk → [dispatch began, dispatch returned, fetch returned], s of
+            ``time.perf_counter()`` (for one chunk, the last two bracket its device time).
     """
 
     spec: SweepSpec
@@ -113,6 +115,7 @@ class Runner:
     has_record: np.ndarray
     lanes: int
     compile_s: float = 0.0
+    timeline: dict = dataclasses.field(default_factory=dict)
 
 
 def prepare(spec, plan, chunk_size, devices=None, order=None, records="store") -> Runner:
@@ -169,8 +172,9 @@ def launch(r: Runner, c: int):
     args += (jax.device_put(padded, r.replicated), r.seed)
     start, traces = time.perf_counter(), compile_count()
     out = sweep_program.chunk_program(*args, layout=r.layout)
+    r.timeline[c] = [start, time.perf_counter()]
     if compile_count() > traces:  # this call traced and compiled (synchronously)
-        r.compile_s += time.perf_counter() - start
+        r.compile_s += r.timeline[c][1] - start
     return c, runs, runs[lanes], out
 
 
@@ -178,6 +182,7 @@ def fetch(r: Runner, launched) -> ChunkResult:
     """Wait for a launched chunk and bring its rows (and records) to the host, padding cut."""
     c, runs, record_runs, out = launched
     host = jax.device_get(out)  # the only device → host copy of the chunk
+    r.timeline[c].append(time.perf_counter())
     b, k = runs.size, record_runs.size
     from walknet_jax import gait_device
 
@@ -350,6 +355,8 @@ class SweepResult:
         compile_s: seconds of that tracing and compiling (part of ``wall_s``).
         records: which runs kept full records (``sweep_records.canonical``).
         env_steps_per_s: control steps of one hexapod executed per second of ``wall_s``.
+        timeline: per chunk run, s since the call began: [its dispatch began, returned, its
+            fetch returned].
     """
 
     path: Path
@@ -365,6 +372,7 @@ class SweepResult:
     compile_s: float = 0.0
     records: str = "all"
     env_steps_per_s: float = float("nan")
+    timeline: dict = dataclasses.field(default_factory=dict)
 
 
 def run_spec(
@@ -429,7 +437,7 @@ def run_spec(
         total=n, initial=n - n_todo, unit="run", unit_scale=True, desc=spec.name,
         disable=not progress, smoothing=0.1,
     )  # fmt: skip
-    compile_s = run_chunks(spec, plan, group, out, chunk_size, todo, devices, bar, on_chunk)
+    runner = run_chunks(spec, plan, group, out, chunk_size, todo, devices, bar, on_chunk)
     bar.close()
     summary = write_summary(out)
     wall = time.perf_counter() - start
@@ -444,20 +452,24 @@ def run_spec(
         wall_s=wall,
         runs_per_s=n_todo / wall if wall > 0 else float("nan"),
         compiles=compile_count() - traces0,
-        compile_s=compile_s,
+        compile_s=runner.compile_s if runner else 0.0,
         records=group.attrs.get("records", "all"),
         env_steps_per_s=n_todo * spec.config().n_steps / wall if wall > 0 else float("nan"),
+        timeline={
+            c: [t - start for t in ts] for c, ts in (runner.timeline if runner else {}).items()
+        },
     )
 
 
-def run_chunks(spec, plan, group, out, chunk_size, todo, devices, bar, on_chunk=None) -> float:
-    """Simulate, fetch and write the chunks ``todo`` into ``group``; returns compile seconds.
+def run_chunks(spec, plan, group, out, chunk_size, todo, devices, bar, on_chunk=None):
+    """Simulate, fetch and write the chunks ``todo`` into ``group``; returns the
+    :class:`Runner` (compile seconds, timeline), None where nothing was to do.
 
     The device runs chunk k + 1 while the host fetches chunk k and a background
     :class:`~walknet_jax.sweep_writer.ChunkWriter` writes chunk k − 1 (then its done flags).
     """
     if not todo:
-        return 0.0
+        return None
     from walknet_jax import gait_device
 
     runner = prepare(spec, plan, chunk_size, devices)
@@ -481,7 +493,7 @@ def run_chunks(spec, plan, group, out, chunk_size, todo, devices, bar, on_chunk=
             writer.put(res)
     finally:
         writer.close()
-    return runner.compile_s
+    return runner
 
 
 def n_chunks_done(group, chunk_size: int) -> int:

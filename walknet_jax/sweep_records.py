@@ -91,8 +91,8 @@ def default_runs(velocity: np.ndarray) -> np.ndarray:
     values, first = np.unique(np.asarray(velocity, float), return_index=True)  # sorted by v
     n = values.size
     if n > MAX_DEFAULT:
-        keep = np.unique(np.round(np.linspace(0, n - 1, MAX_DEFAULT - 1)).astype(int))
-        keep = np.union1d(keep, [n // 2])  # the middle velocity, as the CLI's footfall picks
+        keep = np.round(np.linspace(0, n - 1, MAX_DEFAULT)).astype(int)  # distinct: n > 64
+        keep[np.argmin(np.abs(keep - n // 2))] = n // 2  # the middle one, as the CLI's picks
         first = first[keep]
     return np.sort(first)
 
