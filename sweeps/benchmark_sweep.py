@@ -65,7 +65,8 @@ def sweep_spec(name: str, small: bool, duration: float | None):
 
 
 def _duration(duration):
-    return {} if duration is None else {"duration": duration}
+    """Spec changes for another duration (the transient at most a third of it)."""
+    return {} if duration is None else {"duration": duration, "transient": min(10.0, duration / 3)}
 
 
 def peak_rss_reset() -> None:

@@ -110,20 +110,38 @@ def static_load(feet_xy: jnp.ndarray, contact: jnp.ndarray, weight: float) -> jn
 def stability_margin(feet_xy: jnp.ndarray, contact: jnp.ndarray) -> jnp.ndarray:
     """Signed distance (m) of the origin to the support polygon of the contacting feet.
 
-    Positive inside, negative outside; −1 with fewer than three feet in contact. An edge (i, j)
-    of the convex hull is a pair with every other contacting foot on one side.
+    Positive inside, negative outside; −1 with fewer than three feet in contact. A pair (i, j)
+    of contacting feet is an edge of the convex hull when every other contacting foot lies on
+    one side of its line; the margin is the smallest signed distance of the origin to the
+    edges' lines (positive on the side of the other feet).
+
+    All in the 15 cross products c(a, b) = a × b of the feet (``supports_origin``'s): the side
+    of foot k to the line i → j is (p_j − p_i) × (p_k − p_i) = c(i, j) + c(j, k) + c(k, i), and
+    the origin's distance is c(i, j) / |p_j − p_i| — 60 side tests of (batch,) columns instead
+    of a (6, 6, 6) array of normalised distances, about 4× less work per call (it is recorded
+    every record sample in sweeps). Equal to that direct form within 4e-6 m
+    (``tests/test_kinematics.py``).
     """
-    # x and y as separate (6,) vectors: elementwise (6, 6, 6) work, no size-2 reductions.
     x, y = feet_xy[:, 0], feet_xy[:, 1]
-    ex, ey = x[None, :] - x[:, None], y[None, :] - y[:, None]  # edge (i, j) = p_j − p_i
-    length = jnp.sqrt(ex * ex + ey * ey) + 1e-9
-    nx, ny = -ey / length, ex / length  # unit normal of the edge, pointing to its left
-    origin_side = -(nx * x[:, None] + ny * y[:, None])  # signed distance of (0, 0)
-    side = nx[..., None] * x + ny[..., None] * y + origin_side[..., None]  # [i, j, k]
     on = contact > 0.5
-    pair = on[:, None] & on[None, :] & ~jnp.eye(6, dtype=bool)
-    is_edge = pair & jnp.all((side >= -HULL_TOLERANCE) | ~on, axis=-1)
-    margin = jnp.min(jnp.where(is_edge, origin_side, jnp.inf))
+    cross = {(i, j): x[i] * y[j] - y[i] * x[j] for i, j in _PAIRS}
+
+    def c(a, b):
+        return cross[a, b] if a < b else -cross[b, a]
+
+    margin = jnp.full((), jnp.inf, x.dtype)
+    for i, j in _PAIRS:
+        ex, ey = x[j] - x[i], y[j] - y[i]
+        length = jnp.sqrt(ex * ex + ey * ey) + 1e-9
+        tol = HULL_TOLERANCE * length  # HULL_TOLERANCE is a distance; sides are areas
+        left = right = on[i] & on[j]  # the others left of i → j (right: of j → i)
+        for k in (k for k in range(6) if k not in (i, j)):
+            side = c(i, j) + c(j, k) + c(k, i)
+            left = left & ((side >= -tol) | ~on[k])
+            right = right & ((side <= tol) | ~on[k])
+        d = c(i, j) / length  # origin's distance, positive left of i → j
+        margin = jnp.minimum(margin, jnp.where(left, d, jnp.inf))
+        margin = jnp.minimum(margin, jnp.where(right, -d, jnp.inf))
     enough = jnp.sum(on) >= 3
     return jnp.where(enough & jnp.isfinite(margin), margin, -1.0)
 
@@ -140,9 +158,9 @@ def supports_origin(foot_x: jnp.ndarray, foot_y: jnp.ndarray, contact: jnp.ndarr
     plane a point of the convex hull of the feet lies in a triangle of three of them
     (Carathéodory), and the origin lies in the closed triangle (a, b, c) when the cross products
     a × b, b × c, c × a share a sign. 15 cross products and 20 triangles of (batch,) columns:
-    on a CPU batch of 4,096 the margin's (6, 6, 6) hull-edge test in every step cost 14 % of a
-    kinematic control step, this test ~1 % (issue 7, ``results/benchmarks.md``); the margin
-    itself is computed for the records only. The two can disagree only where the origin is
+    on a CPU batch of 4,096 the margin (then a (6, 6, 6) hull-edge test) in every step cost
+    14 % of a kinematic control step, this test ~1 % (issue 7, ``results/benchmarks.md``); the
+    margin itself is computed for the records only. The two can disagree only where the origin is
     within float rounding (~1e-7 m) or ``HULL_TOLERANCE`` of the polygon's boundary
     (``tests/test_kinematics.py``).
 
