@@ -14,10 +14,11 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 import xarray as xr
 
-from walknet_jax import cli, gait, legs, sweep_records
+from walknet_jax import cli, gait, legs, sweep_records, sweep_writer
 from walknet_jax import sweep_engine as E
 from walknet_jax.sweep_spec import Axis, SpecError, SweepSpec
 from walknet_jax.sweep_writer import ChunkWriter
@@ -225,12 +226,34 @@ def test_writer_raises_its_error_and_drops_later_items():
     def write(item):
         if item == 2:
             raise OSError("disk full")
-        seen.append(item)
 
-    writer = ChunkWriter(write, max_pending=1)
+    writer = ChunkWriter(write, seen.append, max_pending=1)
     with pytest.raises(OSError, match="disk full"):
         for item in range(6):
             writer.put(item)
             time.sleep(0.01)
         writer.close()
     assert seen == [0, 1]
+
+
+def test_large_parts_written_by_worker_processes_are_the_inline_bytes(tmp_path):
+    n = sweep_writer.POOL_ROWS
+    rng = np.random.default_rng(0)
+    frame = pd.DataFrame(
+        {
+            "run": np.arange(n),
+            "amputated": np.where(rng.uniform(size=n) < 0.5, "", "L2"),
+            "tcs": np.where(rng.uniform(size=n) < 0.1, np.nan, rng.uniform(size=n)).astype("f4"),
+            "fell": rng.uniform(size=n) < 0.5,
+        }
+    )
+    inline, pooled = tmp_path / "inline", tmp_path / "pooled"
+    inline.mkdir(), pooled.mkdir()
+    sweep_writer.write_part(inline, 3, frame)
+    parts = sweep_writer.PartWriter(pooled, workers=2)
+    future = parts.submit(3, frame)
+    assert future is not None  # a worker process writes it
+    future.result()
+    parts.close()
+    name = Path(sweep_writer.PARTS) / "000003.csv"
+    assert (pooled / name).read_bytes() == (inline / name).read_bytes()

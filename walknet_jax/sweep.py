@@ -3,8 +3,9 @@
 A sweep flattens its axes into one ``run`` axis. Each run's start posture comes from its own key,
 ``fold_in(key(seed), global_index)``, so a run's result never depends on chunking or batch size.
 Runs are executed in chunks of one compiled, vmapped rollout (the last chunk padded), with a
-progress bar. The chunked / sharded / resumable engine with zarr regions is ``sweep_engine``
-(issue 4); this module is what ``walknet sweep velocity`` uses.
+progress bar. The chunked / sharded / resumable engine with zarr regions and on-device gait
+summaries is ``sweep_engine`` (what ``walknet sweep velocity / amputation / spec`` use); this
+module keeps whole Records in memory (tests, notebooks, scripts that need every field).
 """
 
 from __future__ import annotations

@@ -478,21 +478,29 @@ def run_chunks(spec, plan, group, out, chunk_size, todo, devices, bar, on_chunk=
     all_records = runner.layout.records == "all"
     n_chunks, written = math.ceil(plan.n_runs / chunk_size), [n_chunks_done(group, chunk_size)]
 
-    def write(res: ChunkResult) -> None:
+    parts = sweep_writer.PartWriter(out)
+
+    def write(res: ChunkResult):
         frame = sweep_writer.summary_frame(res, table, columns, dtypes, gait_device.GAIT_CLASSES)
-        sweep_writer.write_chunk(group, res, frame, out, all_records)
+        sweep_writer.write_chunk(group, res, frame, all_records)
+        return parts.submit(res.chunk, frame)
+
+    def finish(res: ChunkResult) -> None:  # after all of the chunk is on disk
         sweep_writer.mark_done(group, res)
         written[0] += 1
         bar.update(res.runs.size)
         if on_chunk is not None:
             on_chunk(res.chunk, written[0], n_chunks)
 
-    writer = sweep_writer.ChunkWriter(write)
+    writer = sweep_writer.ChunkWriter(write, finish)
     try:
         for res in pipeline(runner, todo):
             writer.put(res)
     finally:
-        writer.close()
+        try:
+            writer.close()
+        finally:
+            parts.close()
     return runner
 
 
