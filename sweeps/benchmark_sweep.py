@@ -93,7 +93,7 @@ def bench(spec, batch: int, bench_duration: float | None) -> dict:
     from walknet_jax import benchmark
     from walknet_jax.types import Config
 
-    d = bench_duration or spec.duration
+    d = min(bench_duration or spec.duration, spec.duration)
     if spec.body == "kinematic":
         r = benchmark.kinematic_throughput(batch, duration=d, preset=spec.preset)
         compile_s, wall = r["compile_s"], r["wall_s"]

@@ -102,21 +102,27 @@ def medians(summary: pd.DataFrame, spec: SweepSpec) -> pd.DataFrame:
     return s.groupby(["rule", "factor", "velocity"], sort=True).median()
 
 
+def _edges(centres: np.ndarray) -> np.ndarray:
+    """Cell edges around sorted cell centres (midpoints; the outer cells symmetric)."""
+    if centres.size == 1:
+        return centres + np.array([-0.5, 0.5])
+    mid = (centres[1:] + centres[:-1]) / 2
+    return np.concatenate([[2 * centres[0] - mid[0]], mid, [2 * centres[-1] - mid[-1]]])
+
+
 def figure(table: pd.DataFrame, path: Path, title: str) -> Path:
     """One row per rule, one column per map: velocity (x) × gain factor (y), median colour."""
     fig = Figure(figsize=(11.0, 2.2 * len(RULE_NAMES) + 0.8), layout="constrained")
     axes = fig.subplots(len(RULE_NAMES), len(MAPS), sharex=True, sharey=True, squeeze=False)
     v = table.index.get_level_values("velocity").unique().sort_values().to_numpy()
     f = table.index.get_level_values("factor").unique().sort_values().to_numpy()
-    extent = (v[0], v[-1], f[0], f[-1])
     for j, (column, label, (lo, hi)) in enumerate(MAPS):
         for i, rule in enumerate(RULE_NAMES):
             ax = axes[i, j]
             grid = table.loc[rule][column].unstack("velocity").reindex(index=f, columns=v)
-            image = ax.imshow(
-                grid.to_numpy(float), origin="lower", aspect="auto", extent=extent,
-                vmin=lo, vmax=hi, cmap="viridis", interpolation="nearest",
-            )  # fmt: skip
+            image = ax.pcolormesh(
+                _edges(v), _edges(f), grid.to_numpy(float), vmin=lo, vmax=hi, cmap="viridis"
+            )
             ax.set_title(f"{rule}", fontsize=9)
             ax.set_ylabel("gain (× preset)") if j == 0 else None
             ax.set_xlabel("commanded velocity (m/s)") if i == len(RULE_NAMES) - 1 else None
@@ -140,7 +146,7 @@ def draw(out: Path) -> list[Path]:
     table.to_csv(out / "rule_gain_maps.csv", float_format="%.4g")
     title = (
         f"{spec.preset}, kinematic body: {spec.n_runs:,} runs × {spec.duration:g} s, medians "
-        f"over {spec.seeds} start postures"
+        f"over {spec.seeds} start postures (white: undefined, e.g. no complete step)"
     )
     return [out / "rule_gain_maps.csv", figure(table, out / "rule_gain_continuum.png", title)]
 

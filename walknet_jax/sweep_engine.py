@@ -326,12 +326,15 @@ def _create_store(path: Path, spec: SweepSpec, plan, chunk: int, n_dev: int) -> 
 
 
 def _open_store(path: Path, spec: SweepSpec, overwrite: bool) -> zarr.Group | None:
+    parts = path.parent / sweep_writer.PARTS
     if path.exists() and (overwrite or not (path / ".zmetadata").exists()):
         shutil.rmtree(path)  # overwrite, or a template interrupted before it was complete
-        shutil.rmtree(path.parent / sweep_writer.PARTS, ignore_errors=True)
+        shutil.rmtree(parts, ignore_errors=True)
+        (path.parent / "summary.csv").unlink(missing_ok=True)
     if not path.exists():
         return None
-    for partial in path.rglob("*.partial"):  # temp files of a write killed mid-way
+    temps = [*path.rglob("*.partial"), *parts.glob(".*.tmp"), *path.parent.glob(".*.tmp")]
+    for partial in temps:  # temp files of a write killed mid-way
         partial.unlink()
     g = zarr.open_group(str(path), mode="r+", zarr_format=2)
     old = g.attrs.get("spec_hash")
