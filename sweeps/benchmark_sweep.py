@@ -6,7 +6,9 @@ sweep's) at a batch of the sweep's chunk size, then ``sweep_engine.run_spec`` of
 sweep into a fresh store (compile, simulate, analyse on the device, write), then one chunk of
 the compiled sweep program timed alone. Prints env-steps/s of both and their ratio, compile
 time, the share of the sweep's wall time spent outside the compiled program (wall − compile
-− chunks × chunk time), the sweep's peak host RSS and the device; ``--json`` writes them.
+− chunks × chunk time), the sweep's peak host RSS, the device, and the CPU time per env-step
+of one bench call and of one sweep chunk (on a shared machine, where wall times swing with the
+load, their ratio is the steadier comparison); ``--json`` writes them.
 
 Sweeps (``--sweep``):
 
@@ -35,6 +37,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+import jax
 
 from walknet_jax import host_devices
 
@@ -88,41 +92,57 @@ def peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
+def cpu_seconds() -> float:
+    """User + system CPU time of this process so far, s."""
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return r.ru_utime + r.ru_stime
+
+
 def bench(spec, batch: int, bench_duration: float | None) -> dict:
-    """Closed loop alone at ``batch`` (as ``walknet bench``), scaled to the sweep's duration."""
+    """Closed loop alone at ``batch`` (as ``walknet bench``), scaled to the sweep's duration;
+    then one more (compiled) call timed in CPU seconds."""
     from walknet_jax import benchmark
+    from walknet_jax.rollout import rollout_batch
     from walknet_jax.types import Config
 
     d = min(bench_duration or spec.duration, spec.duration)
     if spec.body == "kinematic":
         r = benchmark.kinematic_throughput(batch, duration=d, preset=spec.preset)
         compile_s, wall = r["compile_s"], r["wall_s"]
+        params, cfg, keys = benchmark.kinematic_inputs(batch, d, spec.preset)
+        fn, args = (lambda p, k: rollout_batch(p, cfg, k)), (params, keys)
     else:
         cfg = Config(body="mjx", duration=d, n_substeps=spec.n_substeps, record_stride=10)
-        programs = benchmark.mjx_programs(cfg, batch, spec.preset)
-        _, compile_s, wall = benchmark.timed(*programs["closed"], repeats=2)
-    sim = wall * spec.duration / d
-    steps = batch * round(spec.duration / Config.ctrl_dt)
-    return {"batch": batch, "duration_s": d, "compile_s": compile_s, "sim_s": sim,
-            "env_steps_per_s": steps / sim}  # fmt: skip
+        fn, args = benchmark.mjx_programs(cfg, batch, spec.preset)["closed"]
+        _, compile_s, wall = benchmark.timed(fn, args, repeats=2)
+    start = cpu_seconds()
+    jax.block_until_ready(fn(*args))
+    steps = batch * round(d / Config.ctrl_dt)
+    return {
+        "batch": batch,
+        "duration_s": d,
+        "compile_s": compile_s,
+        "sim_s": wall * spec.duration / d,
+        "env_steps_per_s": steps / wall,
+        "cpu_us_per_env_step": 1e6 * (cpu_seconds() - start) / steps,
+    }
 
 
-def chunk_seconds(spec, chunk: int) -> float:
-    """One chunk of the (already compiled) sweep program, timed alone: best of 2, s."""
+def chunk_seconds(spec, chunk: int) -> tuple[float, float]:
+    """One chunk of the (already compiled) sweep program, timed alone: (best wall of 2, s;
+    CPU µs per env-step of the last call)."""
     from walknet_jax import sweep_engine as E
 
     runner = E.prepare(spec, spec.plan(), chunk)
     best = float("inf")
     for _ in range(2):
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), cpu_seconds()
         E.fetch(runner, E.launch(runner, 0))
         best = min(best, time.perf_counter() - start)
-    return best
+    return best, 1e6 * (cpu_seconds() - cpu) / (chunk * spec.config().n_steps)
 
 
 def measure(args) -> dict:
-    import jax
-
     from walknet_jax import sweep_engine as E
 
     spec = sweep_spec(args.sweep, args.small, args.duration)
@@ -135,9 +155,9 @@ def measure(args) -> dict:
     res = E.run_spec(spec, out, chunk_size=chunk, overwrite=True, progress=not args.no_progress)
     rss = peak_rss_mb()
     if res.n_chunks == 1:  # the single chunk's device time, from dispatch to fetched
-        t_chunk = res.timeline[0][2] - res.timeline[0][1]
+        t_chunk, cpu_step = res.timeline[0][2] - res.timeline[0][1], float("nan")
     else:
-        t_chunk = chunk_seconds(spec, chunk)
+        t_chunk, cpu_step = chunk_seconds(spec, chunk)
     inside = res.chunks_run * t_chunk
     env = res.env_steps_per_s
     return {
@@ -156,6 +176,8 @@ def measure(args) -> dict:
         "sweep_env_steps_per_s": env,
         "sweep_env_steps_per_s_after_compile": env * res.wall_s / (res.wall_s - res.compile_s),
         "chunk_program_s": t_chunk,
+        "chunk_cpu_us_per_env_step": cpu_step,
+        "program_cpu_ratio": ref["cpu_us_per_env_step"] / cpu_step,
         "outside_program_share": (res.wall_s - res.compile_s - inside) / res.wall_s,
         "compile_share": res.compile_s / res.wall_s,
         "sweep_peak_rss_mb": rss,
@@ -196,7 +218,11 @@ def report(m: dict) -> str:
         f"(compile {100 * m['compile_share']:.1f} %; one chunk {m['chunk_program_s']:.2f} s); "
         f"sweep peak RSS {m['sweep_peak_rss_mb']:,.0f} MB"
     )
-    return f"{head}\n{sweep}\n{ref}\n{ratio}\n{outside}"
+    cpu = (
+        f"  CPU time per env-step: bench {b['cpu_us_per_env_step']:.3f} µs, sweep chunk "
+        f"{m['chunk_cpu_us_per_env_step']:.3f} µs (bench / chunk {m['program_cpu_ratio']:.3f})"
+    )
+    return f"{head}\n{sweep}\n{ref}\n{ratio}\n{outside}\n{cpu}"
 
 
 def main(argv=None) -> int:

@@ -28,6 +28,18 @@ def _device_memory_mb() -> float | None:
     return None if peak is None else peak / 2**20
 
 
+def kinematic_inputs(batch: int, duration: float, preset: str, record_stride: int = 10):
+    """``(params, cfg, keys)`` of :func:`kinematic_throughput`: ``batch`` configurations of
+    ``preset`` at velocities spread over 0.05–0.6 m/s, recording every ``record_stride`` steps;
+    time ``rollout_batch(params, cfg, keys)``."""
+    if batch < 1:
+        raise ValueError(f"batch must be ≥ 1, got {batch}")
+    cfg = Config(duration=duration, record_stride=record_stride)
+    params = batch_params(presets.get_preset(preset), batch)
+    params = params.replace(velocity=jnp.linspace(0.05, 0.6, batch, dtype=jnp.float32))
+    return params, cfg, jax.random.split(jax.random.key(0), batch)
+
+
 def kinematic_throughput(
     batch: int,
     duration: float = 2.0,
@@ -45,12 +57,7 @@ def kinematic_throughput(
         sharded over CPU host devices, ``rollout.host_sharded``), ``batch, n_steps, compile_s,
         wall_s, env_steps_per_s, config_seconds_per_s, peak_host_mb, peak_device_mb``.
     """
-    if batch < 1:
-        raise ValueError(f"batch must be ≥ 1, got {batch}")
-    cfg = Config(duration=duration, record_stride=record_stride)
-    params = batch_params(presets.get_preset(preset), batch)
-    params = params.replace(velocity=jnp.linspace(0.05, 0.6, batch, dtype=jnp.float32))
-    keys = jax.random.split(jax.random.key(0), batch)
+    params, cfg, keys = kinematic_inputs(batch, duration, preset, record_stride)
     start = time.perf_counter()
     out = jax.block_until_ready(rollout_batch(params, cfg, keys))
     compile_s = time.perf_counter() - start
