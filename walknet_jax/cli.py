@@ -164,8 +164,8 @@ def _run_engine(spec, out: Path, args, replace_other: bool):
 def _speed_line(res) -> str:
     """``… in W s (R runs/s, E M env-steps/s, compile C s)`` of a SweepResult."""
     return (
-        f"in {res.wall_s:.1f} s ({res.runs_per_s:.1f} runs/s, "
-        f"{res.env_steps_per_s / 1e6:.3g} M env-steps/s, compile {res.compile_s:.1f} s)"
+        f"in {res.wall_s:.1f} s ({res.runs_per_s:,.1f} runs/s, "
+        f"{res.env_steps_per_s:,.0f} env-steps/s, compile {res.compile_s:.1f} s)"
     )
 
 

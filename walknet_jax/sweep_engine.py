@@ -437,7 +437,7 @@ def run_spec(
     todo = [c for c in range(n_chunks) if not done[c * chunk_size : (c + 1) * chunk_size].all()]
     n_todo = sum(min(chunk_size, n - c * chunk_size) for c in todo)
     bar = tqdm(
-        total=n, initial=n - n_todo, unit="run", unit_scale=True, desc=spec.name,
+        total=n, initial=n - n_todo, unit="run", unit_scale=n >= 10_000, desc=spec.name,
         disable=not progress, smoothing=0.1,
     )  # fmt: skip
     runner = run_chunks(spec, plan, group, out, chunk_size, todo, devices, bar, on_chunk)
