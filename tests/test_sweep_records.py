@@ -35,11 +35,13 @@ KILL = {
     "pose_stride": 5,
 }
 CHUNK = 7
-#: every 3 and the run list both keep ≤ 3 runs per chunk: one compiled program for both. The
-#: kill of 'all' (with torn writes) is also in test_sweep_engine; 'every 3' is the subset path.
+#: every 3 and the run list both keep ≤ 3 runs per chunk: one compiled program for both. Each
+#: mode costs a compile in the child and one here: the fast suite kills the run-list mode (its
+#: writes are those of 'none' plus the records of a few runs) and, in test_sweep_engine, the
+#: 'all' mode in the middle of a chunk's writes; the other modes are marked slow.
 MODES = (
-    "none",
     "runs 0,2,5,30,31,83",
+    pytest.param("none", marks=pytest.mark.slow),
     pytest.param("all", marks=pytest.mark.slow),
     pytest.param("every 3", marks=pytest.mark.slow),
 )
