@@ -21,8 +21,3 @@ def seed_params():
 @pytest.fixture(scope="session")
 def tuned_params():
     return presets.get_preset("tuned")
-
-
-from gait_device_standin import install as _install_gait_device
-
-_install_gait_device()  # the numpy reference behind the on-device interface, until it exists

@@ -99,8 +99,7 @@ def test_config_identical_alone_in_chunk_of_7_and_256(ref):
         np.testing.assert_array_equal(stored["x"][i], c7["x"][i])  # same chunking: bitwise
 
 
-STANDIN = "import tests.gait_device_standin as s; s.install()\n"  # until gait_device exists
-SHARDED_CHILD = STANDIN + """
+SHARDED_CHILD = """
 import json, sys, jax
 from walknet_jax import sweep_engine as E
 from walknet_jax.sweep_spec import SweepSpec
@@ -136,7 +135,7 @@ def test_sharded_over_4_fake_cpu_devices(ref, tmp_path):
         np.testing.assert_allclose(a[k].values, b[k].values, atol=1e-5, err_msg=k)
 
 
-SLOW_CHILD = STANDIN + """
+SLOW_CHILD = """
 import json, sys, time, zarr
 from walknet_jax import sweep_engine as E
 from walknet_jax.sweep_spec import SweepSpec

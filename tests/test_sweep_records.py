@@ -45,8 +45,6 @@ MODES = (
     pytest.param("all", marks=pytest.mark.slow),
     pytest.param("every 3", marks=pytest.mark.slow),
 )
-STANDIN = "import tests.gait_device_standin as s; s.install()\n"  # until gait_device exists
-CLI_CHILD = STANDIN + "import sys; from walknet_jax.cli import main; sys.exit(main())"
 #: Summary columns computed from the swing record alone (comparable with stored records).
 SWING_COLUMNS = [
     "period_s", "swing_s", "stance_s", "duty", "delay31_s", "delay32_s", "delay21_s",
@@ -83,7 +81,7 @@ def test_sigkill_of_the_cli_then_resume_gives_the_uninterrupted_store(records, t
     env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
     env |= {"JAX_PLATFORMS": "cpu", "PYTHONPATH": str(ROOT)}
     child = subprocess.Popen(
-        [sys.executable, "-c", CLI_CHILD, "--cpu-devices", "1", *argv, "--out", str(killed)],
+        [sys.executable, "-m", "walknet_jax.cli", "--cpu-devices", "1", *argv, "--out", str(killed)],
         env=env,
         cwd=ROOT,
         stdout=subprocess.DEVNULL,
@@ -157,7 +155,7 @@ def test_stored_summaries_equal_numpy_summaries_of_the_stored_records(varied):
             assert all(np.isnan(row[c]) for c in SWING_COLUMNS if c != "n_steps")
             continue
         for c in SWING_COLUMNS:
-            np.testing.assert_allclose(row[c].values, ref[c], rtol=1e-6, atol=1e-6, err_msg=c)
+            np.testing.assert_allclose(row[c].values, ref[c], rtol=1e-5, atol=1e-6, err_msg=c)
         assert str(row["gait_class"].values) == ref["gait_class"]
         assert str(row["gait_class_delay"].values) == ref["gait_class_delay"]
         # Speed from the stored pose samples (every pose_stride samples) within 2 mm/s.

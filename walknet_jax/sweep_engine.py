@@ -186,7 +186,8 @@ def fetch(r: Runner, launched) -> ChunkResult:
     b, k = runs.size, record_runs.size
     from walknet_jax import gait_device
 
-    summary = {name: np.asarray(host[name])[:b] for name in gait_device.SUMMARY_COLUMNS}
+    columns = (*gait_device.SUMMARY_COLUMNS, gait_device.OVERFLOW)
+    summary = {name: np.asarray(host[name])[:b] for name in columns}
     names = set(host) - set(summary) - {"start_phase"}
     if r.layout.records == "full":
         names |= {"fell", "diverged"}
@@ -245,13 +246,15 @@ def run_in_memory(spec: SweepSpec, runs=None, chunk_size=None, devices=None) -> 
 
 # ---------------------------------------------------------------------------------- storage
 def summary_dtypes() -> dict:
-    """Store dtype of every summary column (``gait_device.SUMMARY_COLUMNS`` order): floats
-    float32 (the device's precision), counts int32, flags uint8, gait classes text."""
+    """Store dtype of every summary column (``gait_device.SUMMARY_COLUMNS`` order, then
+    ``events_overflow``): floats float32 (the device's precision), counts int32, flags uint8,
+    gait classes text."""
     from walknet_jax import gait_device
 
     probe = gait.summarize(np.zeros((4, 6)), 0.01, body_x=np.zeros(4), transient=0.0)
+    probe[gait_device.OVERFLOW] = False
     kinds = {bool: "u1", int: "i4", float: "f4", str: "<U24"}
-    return {k: np.dtype(kinds[type(probe[k])]) for k in gait_device.SUMMARY_COLUMNS}
+    return {k: np.dtype(kinds[type(v)]) for k, v in probe.items()}
 
 
 def summary_columns(spec: SweepSpec) -> list[str]:

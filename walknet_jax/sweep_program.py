@@ -103,7 +103,9 @@ def sample_rollout(params, cfg: Config, key, pose_stride: int) -> dict:
 
 
 def summaries(rec: dict, leg_mask, dt: float, transient: float) -> dict:
-    """(B,) DESIGN §6.1 summary columns of a chunk (``gait_device.summarize``, vmapped).
+    """(B,) DESIGN §6.1 summary columns of a chunk (``gait_device.summarize``, vmapped), and
+    ``events_overflow``: the run had more swing onsets than the event buffers hold (its
+    event-derived columns are NaN; ``gait_device`` module doc).
 
     A diverged run's row is undefined: floats NaN, ``n_steps`` 0, gait classes
     ``'undefined'`` (``fell`` and ``diverged`` kept).
@@ -111,7 +113,7 @@ def summaries(rec: dict, leg_mask, dt: float, transient: float) -> dict:
     from walknet_jax import gait_device
 
     def one(sw, mask, body_x, margin, fell, diverged):
-        return gait_device.summarize(
+        return gait_device.summarize_flagged(
             sw,
             dt,
             leg_mask=mask,
@@ -128,7 +130,7 @@ def summaries(rec: dict, leg_mask, dt: float, transient: float) -> dict:
     undefined = gait_device.GAIT_CLASSES.index("undefined")
 
     def undefined_if_diverged(name, v):
-        if name in ("fell", "diverged"):
+        if name in ("fell", "diverged", gait_device.OVERFLOW):
             return v
         if jnp.issubdtype(v.dtype, jnp.floating):
             return jnp.where(div, jnp.nan, v)

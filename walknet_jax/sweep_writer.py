@@ -68,7 +68,7 @@ def summary_frame(res: ChunkResult, table: pd.DataFrame, columns: list, dtypes: 
     return pd.DataFrame(data)
 
 
-BOOLS = ("fell", "diverged", "has_record")  # written as True / False
+BOOLS = ("fell", "diverged", "has_record", "events_overflow")  # written as True / False
 
 
 def write_part(out: Path, chunk: int, frame: pd.DataFrame) -> None:
