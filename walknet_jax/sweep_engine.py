@@ -1,18 +1,19 @@
-"""Sweep engine: a SweepSpec executed in chunks of one compiled, sharded program, into zarr.
+"""Sweep engine: a SweepSpec executed in chunks of compiled, sharded programs, into zarr.
 
 DESIGN §8–9. The runs of a :class:`~walknet_jax.sweep_spec.SweepSpec` are cut into chunks of
 ``chunk_size`` runs (a multiple of the local device count; the last chunk is padded by
-repeating its last run). Every chunk goes through the same jitted program
-(``sweep_program.chunk_program``: the vmapped closed loop and the gait analysis of every run on
-the device), its batch axis sharded over all local devices (``jax.make_mesh`` +
-``NamedSharding``): one compilation per sweep (:func:`compile_count` counts traces). Run ``i``
+repeating its last run). Every chunk goes through the same two jitted programs
+(``sweep_program``: the vmapped closed loops, then the gait analysis of every run, both on the
+device), their batch axis sharded over all local devices (``jax.make_mesh`` +
+``NamedSharding``): one compilation per sweep (:func:`compile_count` counts them). Run ``i``
 uses ``fold_in(key(seed), i)`` for its start posture, so its result does not depend on chunking
 or device count.
 
-Pipeline (:func:`run_chunks`): :func:`launch` dispatches chunk k + 1 before :func:`fetch` waits
-for chunk k, and a background writer (``sweep_writer``) writes chunk k − 1 and then its done
-flags, so neither the host's copies nor the zarr writes hold up the device. Only the summary
-rows and the chosen records (``SweepSpec.records``, ``sweep_records``) leave the device.
+Pipeline (:func:`run_chunks`): :func:`prepare` compiles while the store's template is written;
+:func:`launch` dispatches chunk k + 1 before :func:`fetch` waits for chunk k, and a background
+writer (``sweep_writer``) writes chunk k − 1 and then its done flags, so neither the host's
+copies nor the zarr writes hold up the device. Only the summary rows and the chosen records
+(``SweepSpec.records``, ``sweep_records``) leave the device.
 
 Storage (``OUT/dataset.zarr``, zarr format 2, readable with ``xarray.open_zarr``): a template
 with every variable is written first, then each chunk's region, then its ``done`` flags (one
@@ -24,6 +25,7 @@ summary metrics (DESIGN §6.1) are (run,) variables of the store and ``OUT/summa
 
 from __future__ import annotations
 
+import concurrent.futures
 import dataclasses
 import json
 import math
@@ -44,6 +46,9 @@ from walknet_jax import gait, host_devices, io, legs, sweep_program, sweep_recor
 from walknet_jax.struct import set_path
 from walknet_jax.sweep_spec import SweepSpec
 from walknet_jax.sweep_writer import ChunkResult
+
+#: One background thread: a sweep's compilation runs while its store is created.
+_BACKGROUND = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="sweep-prepare")
 
 STORE = "dataset.zarr"
 #: Most runs per device in one chunk (CPU: ~2,048 per device is the fastest batch; GPU: the
@@ -98,7 +103,8 @@ class Runner:
         base: the preset's Params broadcast to the chunk, on the devices (the leaves that vary
             between runs are replaced per chunk); seed: () uint32 on the devices.
         has_record: (n_runs,) bool, runs that keep records; lanes: record lanes per chunk (R).
-        compile_s: seconds spent tracing and compiling the chunk program so far.
+        compile_s: seconds spent tracing and compiling the chunk programs (0: cached).
+        programs: the compiled ``(simulate, analyse)`` pair (``sweep_program.compile_chunk``).
         timeline: chunk → [dispatch began, dispatch returned, fetch returned], s of
             ``time.perf_counter()`` (for one chunk, the last two bracket its device time).
     """
@@ -116,6 +122,7 @@ class Runner:
     lanes: int
     compile_s: float = 0.0
     timeline: dict = dataclasses.field(default_factory=dict)
+    programs: tuple = ()
 
 
 def prepare(spec, plan, chunk_size, devices=None, order=None, records="store") -> Runner:
@@ -142,6 +149,7 @@ def prepare(spec, plan, chunk_size, devices=None, order=None, records="store") -
         dt=spec.config().ctrl_dt * spec.record_stride,
         transient=float(spec.transient),
         records="full" if records == "full" else mode,
+        batch=batch,
     )
     base = jax.tree_util.tree_map(
         lambda x: jax.device_put(np.broadcast_to(x, (chunk_size,) + x.shape), batch),
@@ -149,15 +157,16 @@ def prepare(spec, plan, chunk_size, devices=None, order=None, records="store") -
     )
     seed = jax.device_put(np.uint32(spec.seed), replicated)
     lanes = int(per_chunk.max()) if mode == "subset" else 1
-    return Runner(spec, plan, order, chunk_size, layout, batch, replicated, base, seed,
-                  has_record, lanes)  # fmt: skip
+    r = Runner(spec, plan, order, chunk_size, layout, batch, replicated, base, seed,
+               has_record, lanes)  # fmt: skip
+    first = _arguments(r, 0)[0]
+    r.programs, r.compile_s = sweep_program.compile_chunk(layout, *first)
+    return r
 
 
-def launch(r: Runner, c: int):
-    """Dispatch chunk ``c`` (asynchronous); returns ``(c, runs, record runs, device output)``.
-
-    The chunk's runs are padded to ``chunk_size`` by repeating its last run.
-    """
+def _arguments(r: Runner, c: int):
+    """``((params, run_index, record_lanes, seed), runs, lanes)`` of chunk ``c`` on the
+    devices; the runs are padded to ``chunk_size`` by repeating the last one."""
     runs = r.order[c * r.chunk_size : (c + 1) * r.chunk_size]
     idx = np.concatenate([runs, np.full(r.chunk_size - runs.size, runs[-1])])
     params = r.base
@@ -168,13 +177,17 @@ def launch(r: Runner, c: int):
     padded = np.zeros(r.lanes, np.int32)  # (R,) lanes whose records return ('subset')
     if r.layout.records == "subset":
         padded[: lanes.size] = lanes
-    args = (params, jax.device_put(idx.astype(np.uint32), r.batch))
-    args += (jax.device_put(padded, r.replicated), r.seed)
-    start, traces = time.perf_counter(), compile_count()
-    out = sweep_program.chunk_program(*args, layout=r.layout)
+    index = jax.device_put(idx.astype(np.uint32), r.batch)
+    return (params, index, jax.device_put(padded, r.replicated), r.seed), runs, lanes
+
+
+def launch(r: Runner, c: int):
+    """Dispatch chunk ``c`` (asynchronous); returns ``(c, runs, record runs, device output)``."""
+    start = time.perf_counter()
+    (params, index, lanes_dev, seed), runs, lanes = _arguments(r, c)
+    simulate, analyse = r.programs
+    out = analyse(simulate(params, index, seed), lanes_dev)
     r.timeline[c] = [start, time.perf_counter()]
-    if compile_count() > traces:  # this call traced and compiled (synchronously)
-        r.compile_s += r.timeline[c][1] - start
     return c, runs, runs[lanes], out
 
 
@@ -432,6 +445,9 @@ def run_spec(
     if chunk_size % len(devices):
         raise SweepError(f"chunk_size {chunk_size} is no multiple of the {len(devices)} devices")
     n_chunks = math.ceil(n / chunk_size)
+    # Compile (and place the batch on the devices) while the store's template is written.
+    busy = group is None or not np.asarray(group["done"][:], bool).all()
+    preparing = _BACKGROUND.submit(prepare, spec, plan, chunk_size, devices) if busy else None
     if group is None:
         out.mkdir(parents=True, exist_ok=True)
         group = _create_store(path, spec, plan, chunk_size, len(devices))
@@ -443,7 +459,8 @@ def run_spec(
         total=n, initial=n - n_todo, unit="run", unit_scale=n >= 10_000, desc=spec.name,
         disable=not progress, smoothing=0.1,
     )  # fmt: skip
-    runner = run_chunks(spec, plan, group, out, chunk_size, todo, devices, bar, on_chunk)
+    runner = preparing.result() if preparing else None
+    run_chunks(runner, group, out, todo, bar, on_chunk)
     bar.close()
     summary = write_summary(out)
     wall = time.perf_counter() - start
@@ -467,18 +484,17 @@ def run_spec(
     )
 
 
-def run_chunks(spec, plan, group, out, chunk_size, todo, devices, bar, on_chunk=None):
-    """Simulate, fetch and write the chunks ``todo`` into ``group``; returns the
-    :class:`Runner` (compile seconds, timeline), None where nothing was to do.
+def run_chunks(runner: Runner, group, out, todo, bar, on_chunk=None) -> None:
+    """Simulate, fetch and write the chunks ``todo`` of ``runner``'s sweep into ``group``.
 
     The device runs chunk k + 1 while the host fetches chunk k and a background
     :class:`~walknet_jax.sweep_writer.ChunkWriter` writes chunk k − 1 (then its done flags).
     """
     if not todo:
-        return None
+        return
     from walknet_jax import gait_device
 
-    runner = prepare(spec, plan, chunk_size, devices)
+    spec, plan, chunk_size = runner.spec, runner.plan, runner.chunk_size
     columns, dtypes = summary_columns(spec), summary_dtypes()
     table = plan.table.assign(preset=spec.preset, has_record=runner.has_record)
     all_records = runner.layout.records == "all"
@@ -507,7 +523,6 @@ def run_chunks(spec, plan, group, out, chunk_size, todo, devices, bar, on_chunk=
             writer.close()
         finally:
             parts.close()
-    return runner
 
 
 def n_chunks_done(group, chunk_size: int) -> int:

@@ -1,22 +1,26 @@
-"""The compiled program of one sweep chunk: rollouts, on-device gait summaries, chosen records.
+"""The compiled programs of one sweep chunk: rollouts, on-device gait summaries, chosen records.
 
-DESIGN §8–9. A chunk of B runs goes through one jitted program: each run's closed loop
-(``rollout.closed_loop_step``) samples only what the analysis and the store need — the swing
-states, body x and stability margin every ``record_stride`` control steps, and the pose
-(``foot_x, x, y, yaw``) every ``pose_stride`` of those samples — then ``gait_device.summarize``
-(vmapped) turns every run into its DESIGN §6.1 summary row on the device. Only the rows and,
-where chosen, the records of some runs (``records='subset'``: the lanes ``record_lanes``)
-leave the device: in summary mode no (B, T) array reaches the host.
+DESIGN §8–9. A chunk of B runs goes through two jitted programs on the device, compiled once
+per sweep and at the same time (:func:`compile_chunk`). :func:`simulate_chunk`: each run's
+closed loop (``rollout.closed_loop_step``) samples only what the analysis and the store need —
+the swing states, body x and stability margin every ``record_stride`` control steps, and the
+pose (``foot_x, x, y, yaw``) every ``pose_stride`` of those samples. :func:`analyse_chunk`:
+``gait_device.summarize`` (vmapped) turns every run into its DESIGN §6.1 summary row, and the
+records of the runs that keep them are picked. The samples stay on the device between the
+two; only the rows and, where chosen, the records of some runs (``records='subset'``: the
+lanes ``record_lanes``) leave it: in summary mode no (B, T) array reaches the host.
 
 The sweep's Config is specialised once for all its runs (:func:`sweep_config`: the union of
 ``specialize.specialize`` over the runs' distinct controller Params), so every chunk runs the
-same compiled program (:func:`trace_count` counts traces = compilations).
+same compiled programs (:func:`trace_count` counts their compilations).
 """
 
 from __future__ import annotations
 
+import concurrent.futures
 import dataclasses
 import functools
+import time
 
 import jax
 import jax.numpy as jnp
@@ -35,10 +39,11 @@ SPECIALIZED = ("rules.", "motivation.", "rule6.", "swing_reflex.")
 #: Distinct controller Params specialised per batch in :func:`sweep_config`.
 SPECIALIZE_BLOCK = 4096
 _TRACES = [0]
+_COMPILED: dict = {}  # compile_chunk's executables, by layout and argument shapes / shardings
 
 
 def trace_count() -> int:
-    """How many times the chunk program has been traced (= compiled) in this process."""
+    """How many times the chunk programs have been traced (= compiled) in this process."""
     return _TRACES[0]
 
 
@@ -53,6 +58,7 @@ class Layout:
         records: ``'none'``, ``'all'`` (every lane), ``'subset'`` (the lanes
             ``record_lanes``) or ``'full'`` (every lane, also ``body_x``,
             ``stability_margin``, ``fell``, ``diverged``: ``sweep_engine.run_in_memory``).
+        batch: the batch axis' ``NamedSharding`` over the devices.
     """
 
     cfg: Config
@@ -61,6 +67,7 @@ class Layout:
     dt: float
     transient: float
     records: str
+    batch: object
 
 
 def sample_rollout(params, cfg: Config, key, pose_stride: int) -> dict:
@@ -141,18 +148,16 @@ def summaries(rec: dict, leg_mask, dt: float, transient: float) -> dict:
 
 
 @functools.partial(jax.jit, static_argnames=("layout",))
-def chunk_program(params, run_index, record_lanes, seed, *, layout: Layout) -> dict:
-    """One chunk: (B,) runs → summary rows, start postures and the chosen records.
+def simulate_chunk(params, run_index, seed, *, layout: Layout) -> dict:
+    """One chunk's closed loops: (B,) runs → their :func:`sample_rollout` samples.
 
     Args:
         params: batched Params (B leading); run_index: (B,) uint32 global run indices;
-        record_lanes: (R,) int32 lanes of the chunk whose records are returned
-            (``layout.records == 'subset'``; else ignored); seed: () uint32 base seed.
+        seed: () uint32 base seed (run i's key is ``fold_in(key(seed), i)``).
 
     Returns:
-        flat dict: every summary column (B,), ``start_phase`` (B, 6) and the records
-        :data:`RECORD_NAMES` ((R or B, …): ``swinging`` uint8, pose float32; none for
-        ``records='none'``; for ``'full'`` also ``body_x``, ``stability_margin`` (B, T)).
+        dict of :func:`sample_rollout` (B leading) and ``start_phase``, ``leg_mask`` (B, 6),
+        all sharded as the batch (``layout.batch``).
     """
     _TRACES[0] += 1  # Python side effect: runs only while tracing
     base = jax.random.key(seed)
@@ -160,17 +165,56 @@ def chunk_program(params, run_index, record_lanes, seed, *, layout: Layout) -> d
     if layout.random_start:  # as sweep.start_phases: 0 = AEP .. 1 = PEP, per run from its key
         params = params.replace(start_phase=jax.vmap(lambda k: jax.random.uniform(k, (6,)))(keys))
     rec = jax.vmap(lambda p, k: sample_rollout(p, layout.cfg, k, layout.pose_stride))(params, keys)
-    out = summaries(rec, params.leg_mask, layout.dt, layout.transient)
-    out["start_phase"] = params.start_phase
+    rec |= {"start_phase": params.start_phase, "leg_mask": params.leg_mask}
+    return jax.tree_util.tree_map(lambda x: jax.lax.with_sharding_constraint(x, layout.batch), rec)
+
+
+@functools.partial(jax.jit, static_argnames=("layout",))
+def analyse_chunk(rec: dict, record_lanes, *, layout: Layout) -> dict:
+    """One chunk's gait summaries and chosen records, from :func:`simulate_chunk`'s output.
+
+    Args:
+        rec: :func:`simulate_chunk`'s dict; record_lanes: (R,) int32 lanes of the chunk whose
+            records are returned (``layout.records == 'subset'``; else ignored).
+
+    Returns:
+        flat dict: every summary column (B,), ``start_phase`` (B, 6) and the records
+        :data:`RECORD_NAMES` ((R or B, …): ``swinging`` uint8, pose float32; none for
+        ``records='none'``; for ``'full'`` also ``body_x``, ``stability_margin`` (B, T)).
+    """
+    out = summaries(rec, rec["leg_mask"], layout.dt, layout.transient)
+    out["start_phase"] = rec["start_phase"]
     swinging = rec["swinging"].astype(jnp.uint8)
     if layout.records == "full":
-        return out | rec | {"swinging": swinging}
+        return out | {k: v for k, v in rec.items() if k != "leg_mask"} | {"swinging": swinging}
     if layout.records == "none":
         return out
     records = {k: rec[k] for k in RECORD_NAMES} | {"swinging": swinging}
     if layout.records == "subset":
         records = {k: v[record_lanes] for k, v in records.items()}
     return out | records
+
+
+def compile_chunk(layout: Layout, params, run_index, record_lanes, seed) -> tuple:
+    """``(simulate, analyse)`` executables for these arguments' shapes and shardings, and
+    the seconds spent tracing and compiling them (0 when cached from an earlier sweep).
+
+    The two XLA compilations run at the same time, in two threads.
+    """
+    args = jax.tree_util.tree_leaves((params, run_index, record_lanes, seed))
+    key = (layout, jax.tree_util.tree_structure(params))
+    key += tuple((x.shape, x.dtype, x.sharding) for x in args)
+    if key in _COMPILED:
+        return _COMPILED[key], 0.0
+    start = time.perf_counter()
+    sim = simulate_chunk.lower(params, run_index, seed, layout=layout)
+    rec = jax.tree_util.tree_map(
+        lambda o: jax.ShapeDtypeStruct(o.shape, o.dtype, sharding=layout.batch), sim.out_info
+    )
+    ana = analyse_chunk.lower(rec, record_lanes, layout=layout)
+    with concurrent.futures.ThreadPoolExecutor(2) as pool:
+        _COMPILED[key] = tuple(pool.map(lambda lowered: lowered.compile(), (sim, ana)))
+    return _COMPILED[key], time.perf_counter() - start
 
 
 # ------------------------------------------------------------------ one Config for the sweep
