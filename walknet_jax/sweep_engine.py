@@ -56,9 +56,9 @@ STORE = "dataset.zarr"
 MAX_PER_DEVICE = {"cpu": 1024, "gpu": 65536}
 #: Rough per-run working memory of one body's scan state, bytes (memory-aware chunk size).
 STATE_BYTES = {"kinematic": 64 * 1024, "mjx": 4 * 1024 * 1024}
-#: Bytes per record sample and run: the sampled swing states, body x, margin (1·6 + 4 + 4) and
-#: the on-device gait analysis' scratch (a few (T, 6) float32 arrays).
-SAMPLE_BYTES = 14 + 4 * 6 * 4
+#: Device bytes per record sample and run: the simulation's outputs and the gait analysis'
+#: scratch, twice what XLA reported for 3,000 samples on the CPU (17 + 35 B, 2026-12-20).
+SAMPLE_BYTES = 104
 
 
 class SweepError(RuntimeError):
