@@ -52,9 +52,11 @@ def summary_frame(res: ChunkResult, table: pd.DataFrame, columns: list, dtypes: 
     """The chunk's rows of ``summary.csv`` (store dtypes, ``columns`` order).
 
     Args:
-        res: the chunk; table: the plan's run table (``run`` ordered); columns: the CSV
-        columns; dtypes: store dtype of every summary column; labels: gait-class labels of
-        the int codes.
+        res: the chunk.
+        table: the plan's run table (``run`` ordered, with ``preset`` and ``has_record``).
+        columns: the CSV columns.
+        dtypes: store dtype of every summary column.
+        labels: gait-class labels of the int codes.
     """
     rows = table.iloc[res.runs[0] : res.runs[-1] + 1]
     data = {}
