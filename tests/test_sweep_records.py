@@ -79,9 +79,18 @@ def test_sigkill_of_the_cli_then_resume_gives_the_uninterrupted_store(records, t
     killed, ref = tmp_path / "killed", tmp_path / "ref"
     argv = ["sweep", "spec", str(spec_file), "--chunk", str(CHUNK), "--no-progress"]
     env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
-    env |= {"JAX_PLATFORMS": "cpu", "PYTHONPATH": str(ROOT)}
+    env |= {"JAX_PLATFORMS": "cpu", "PYTHONPATH": str(ROOT), "WALKNET_COMPILE_CACHE": "off"}
     child = subprocess.Popen(
-        [sys.executable, "-m", "walknet_jax.cli", "--cpu-devices", "1", *argv, "--out", str(killed)],
+        [
+            sys.executable,
+            "-m",
+            "walknet_jax.cli",
+            "--cpu-devices",
+            "1",
+            *argv,
+            "--out",
+            str(killed),
+        ],
         env=env,
         cwd=ROOT,
         stdout=subprocess.DEVNULL,
@@ -257,3 +266,34 @@ def test_large_parts_written_by_worker_processes_are_the_inline_bytes(tmp_path):
     parts.close()
     name = Path(sweep_writer.PARTS) / "000003.csv"
     assert (pooled / name).read_bytes() == (inline / name).read_bytes()
+
+
+CACHE_CHILD = """
+import json, os, sys
+import jax
+from walknet_jax import compile_cache
+got = compile_cache.enable(sys.argv[1] if len(sys.argv) > 1 else None)
+print(json.dumps([None if got is None else str(got), jax.config.jax_compilation_cache_dir]))
+"""
+
+
+def test_compile_cache_directory_and_switches(tmp_path):
+    def child(*args, **env):
+        base = {k: v for k, v in os.environ.items() if k != "JAX_COMPILATION_CACHE_DIR"}
+        base |= {"JAX_PLATFORMS": "cpu", "PYTHONPATH": str(ROOT), "HOME": str(tmp_path)}
+        base.pop("XDG_CACHE_HOME", None)
+        proc = subprocess.run(
+            [sys.executable, "-c", CACHE_CHILD, *args],
+            env=base | env,
+            capture_output=True,
+            text=True,
+            check=True,
+        )
+        return json.loads(proc.stdout.strip().splitlines()[-1])
+
+    default = str(tmp_path / ".cache" / "walknet_jax" / "xla")
+    assert child() == [default, default] and Path(default).is_dir()
+    assert child(WALKNET_COMPILE_CACHE=str(tmp_path / "c")) == [str(tmp_path / "c")] * 2
+    assert child(WALKNET_COMPILE_CACHE="off") == [None, None]
+    mine = str(tmp_path / "mine")
+    assert child(JAX_COMPILATION_CACHE_DIR=mine) == [None, mine]  # the user's choice stands

@@ -367,6 +367,12 @@ def build_parser() -> argparse.ArgumentParser:
     parser = Parser(prog="walknet", description="Walknet stick-insect walking controller in JAX")
     parser.add_argument("--version", action=info.VersionAction)
     parser.add_argument("--cpu-devices", type=int, default=None, help=CPU_DEVICES_HELP)
+    parser.add_argument(
+        "--no-compile-cache",
+        action="store_true",
+        help="do not keep compiled programs on disk for the next run (default: keep them in "
+        "$WALKNET_COMPILE_CACHE or ~/.cache/walknet_jax/xla; compile_cache.py)",
+    )
     sub = parser.add_subparsers(dest="command", required=True)
 
     run = sub.add_parser(
@@ -521,13 +527,16 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """The console script. Called with ``argv=None`` (the ``walknet`` script, ``python -m
-    walknet_jax.cli``) it first splits the CPU into host devices (``host_devices``); called
-    with an argument list (tests, other scripts) it leaves the process's devices alone."""
+    walknet_jax.cli``) it first splits the CPU into host devices (``host_devices``) and turns
+    on the persistent compilation cache (``compile_cache``); called with an argument list
+    (tests, other scripts) it leaves the process's devices and JAX's settings alone."""
     args = build_parser().parse_args(argv)
     if argv is None:
-        from walknet_jax import host_devices
+        from walknet_jax import compile_cache, host_devices
 
         host_devices.request_cpu_devices(args.cpu_devices)
+        if not args.no_compile_cache:
+            compile_cache.enable()
     if args.func in (cmd_run, cmd_sweep, cmd_bench) and args.preset is None:
         args.preset = MJX_PRESET if args.body == "mjx" else presets.DEFAULT_PRESET
     return args.func(args)
