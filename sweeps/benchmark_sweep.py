@@ -20,7 +20,8 @@ Sweeps (``--sweep``):
 
 ``--small`` shrinks each sweep to a CPU check of the same code (about a minute).
 
-Usage (CPU, measured niced on a shared machine)::
+Usage (CPU, measured niced on a shared machine; run twice with ``--compile-cache DIR`` to see
+a second sweep that loads its compiled programs)::
 
     nice -n 10 python sweeps/benchmark_sweep.py --sweep cpu2496 --chunk 1248
     python sweeps/benchmark_sweep.py --sweep million --chunk 63000 --json million.json
@@ -237,8 +238,18 @@ def main(argv=None) -> int:
     p.add_argument("--small", action="store_true", help="a small version for a CPU check")
     p.add_argument("--cpu-devices", type=int, default=None, help="XLA host devices (CPU)")
     p.add_argument("--no-progress", action="store_true")
+    p.add_argument(
+        "--compile-cache",
+        default=None,
+        help="keep compiled programs in this directory (a second call then loads them); "
+        "default: compile afresh",
+    )
     args = p.parse_args(argv)
     host_devices.request_cpu_devices(args.cpu_devices)  # before JAX starts its backends
+    if args.compile_cache:
+        from walknet_jax import compile_cache
+
+        compile_cache.enable(args.compile_cache)
     m = measure(args)
     print(report(m), flush=True)
     if args.json:
