@@ -149,7 +149,8 @@ def measure(args) -> dict:
     spec = sweep_spec(args.sweep, args.small, args.duration)
     if args.records:
         spec = type(spec).from_dict(spec.to_dict() | {"records": args.records})
-    chunk = args.chunk or E.auto_chunk_size(spec, spec.n_runs)
+    one_chunk = args.sweep == "mjx10k"  # compared with the closed loop at that batch
+    chunk = args.chunk or (spec.n_runs if one_chunk else E.auto_chunk_size(spec, spec.n_runs))
     ref = bench(spec, chunk, args.bench_duration)
     out = Path(args.out or tempfile.mkdtemp(prefix="benchmark_sweep_"))
     peak_rss_reset()

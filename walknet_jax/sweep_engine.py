@@ -54,8 +54,9 @@ STORE = "dataset.zarr"
 #: Most runs per device in one chunk (CPU: ~2,048 per device is the fastest batch; GPU: the
 #: kinematic and MJX closed loops still gain up to 65,536, ``results/benchmarks.md``).
 MAX_PER_DEVICE = {"cpu": 1024, "gpu": 65536}
-#: Rough per-run working memory of one body's scan state, bytes (memory-aware chunk size).
-STATE_BYTES = {"kinematic": 64 * 1024, "mjx": 4 * 1024 * 1024}
+#: Per-run working memory of one body's scan state, bytes (memory-aware chunk size): about 5×
+#: the closed loops' device peak per configuration at 65,536 (17 KB kinematic, 50 KB MJX).
+STATE_BYTES = {"kinematic": 64 * 1024, "mjx": 256 * 1024}
 #: Device bytes per record sample and run: the simulation's outputs and the gait analysis'
 #: scratch, twice what XLA reported for 3,000 samples on the CPU (17 + 35 B, 2026-12-20).
 SAMPLE_BYTES = 104
