@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from walknet_jax import presets
+from walknet_jax import presets, sweep_join
 
 PRESET_HELP = (
     f"parameter preset: {', '.join(presets.PRESETS)} (default {presets.DEFAULT_PRESET!r}, the preset "
@@ -211,10 +211,13 @@ def cmd_sweep(args) -> int:
 
 
 def cmd_sweep_spec(args) -> int:
-    from walknet_jax import sweep_engine
+    from walknet_jax import sweep_engine, sweep_launch, sweep_lease, sweep_processes
     from walknet_jax.sweep_spec import SpecError, SweepSpec, load_spec
 
     out = Path(args.out)
+    if args.processes is not None:  # N local processes of this command (docs/multiprocess.md)
+        return sweep_launch.launch(getattr(args, "argv", sys.argv[1:]), args.processes, out)
+    procs = sweep_join.connect_cli(args)  # before JAX starts: jax.distributed for N processes
     try:
         spec = load_spec(args.file)
         if args.preset is not None:
@@ -231,10 +234,11 @@ def cmd_sweep_spec(args) -> int:
             progress=not args.no_progress,
             overwrite=args.overwrite,
         )
-    except sweep_engine.SweepError as err:
+    except (sweep_engine.SweepError, sweep_processes.ProcessError, sweep_lease.LeaseError) as err:
         raise SystemExit(f"error: {err}") from None
+    on = f" on {procs.count} processes ({procs.name}: {procs.mine[0]})" if procs.count > 1 else ""
     print(
-        f"{res.n_runs} runs, {res.chunks_run} of {res.n_chunks} chunks run now "
+        f"{res.n_runs} runs, {res.chunks_run} of {res.n_chunks} chunks run now{on} "
         f"({res.chunks_skipped} already done) in {res.wall_s:.1f} s ({res.runs_per_s:.1f} runs/s); "
         f"wrote {res.path}, {out / 'summary.csv'}, {out / 'spec.json'}"
     )
@@ -382,6 +386,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     spec.add_argument("--overwrite", action="store_true", help="discard an existing store")
     spec.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    sweep_join.add_arguments(spec)  # --processes, --coordinator, … (docs/multiprocess.md)
     spec.set_defaults(func=cmd_sweep_spec)
 
     bench = sub.add_parser(
@@ -470,6 +475,7 @@ def main(argv: list[str] | None = None) -> int:
     walknet_jax.cli``) it first splits the CPU into host devices (``host_devices``); called
     with an argument list (tests, other scripts) it leaves the process's devices alone."""
     args = build_parser().parse_args(argv)
+    args.argv = sys.argv[1:] if argv is None else list(argv)  # for `sweep spec --processes`
     if argv is None:
         from walknet_jax import host_devices
 

@@ -13,6 +13,10 @@ file per chunk, written atomically last). Re-running the same spec skips done ch
 the identical dataset; a store made by a different spec (other hash) is refused. Per-run
 summary metrics (DESIGN §6.1, ``gait.summarize`` on the host) are variables of the store and
 ``OUT/summary.csv`` (and ``summary.parquet`` when pyarrow is installed).
+
+Under N processes (``jax.distributed``; ``sweep_processes``, ``docs/multiprocess.md``) every
+process runs its share of the chunks on its local devices into the same store; the store does
+not depend on the process count, and a resume may use any count.
 """
 
 from __future__ import annotations
@@ -35,7 +39,7 @@ import xarray as xr
 import zarr
 from tqdm.auto import tqdm
 
-from walknet_jax import gait, host_devices, io, legs
+from walknet_jax import gait, host_devices, io, legs, sweep_processes
 from walknet_jax.rollout import simulate
 from walknet_jax.sweep_spec import SweepSpec
 
@@ -259,8 +263,10 @@ class SweepResult:
     """What :func:`run_spec` did.
 
     Attributes:
-        path: the zarr store; summary: one row per run (DESIGN §6.1 columns first).
-        n_runs, chunk_size, n_chunks: the sweep's size; chunks_run, chunks_skipped: this call.
+        path: the zarr store; summary: one row per run (DESIGN §6.1 columns first; None on
+            processes other than 0 of a multi-process sweep).
+        n_runs, chunk_size, n_chunks: the sweep's size; chunks_run, chunks_skipped: this call
+            (all processes together).
         wall_s: wall time of this call, s; runs_per_s: runs executed per second of it.
         compiles: traces of the chunk program during this call (1 for a fresh process).
     """
@@ -277,6 +283,7 @@ class SweepResult:
     compiles: int
 
 
+@sweep_processes.coordinated  # processes: agree, lease, process 0 prepares the store
 def run_spec(
     spec: SweepSpec,
     out: str | Path,
@@ -323,7 +330,8 @@ def run_spec(
         if group.attrs.get("git_sha") != io.git_sha():
             warnings.warn(f"{path} was started by code {group.attrs.get('git_sha')}", stacklevel=2)
         chunk_size = stored
-    chunk_size = chunk_size or auto_chunk_size(spec, n, devices)
+    per_process = math.ceil(n / sweep_processes.current().count)  # processes: each gets chunks
+    chunk_size = chunk_size or auto_chunk_size(spec, per_process, devices)
     if chunk_size % len(devices):
         raise SweepError(f"chunk_size {chunk_size} is no multiple of the {len(devices)} devices")
     n_chunks = math.ceil(n / chunk_size)
@@ -333,6 +341,7 @@ def run_spec(
     (out / "spec.json").write_text(spec.to_json() + "\n")
     done = np.asarray(group["done"][:], bool)
     todo = [c for c in range(n_chunks) if not done[c * chunk_size : (c + 1) * chunk_size].all()]
+    todo = sweep_processes.share(todo, chunk_size, n)  # processes: this process's chunks
     n_todo = sum(min(chunk_size, n - c * chunk_size) for c in todo)
     bar = tqdm(total=n, initial=n - n_todo, unit="run", desc=spec.name, disable=not progress)
     for k, (c, runs, res) in enumerate(iter_chunks(spec, plan, chunk_size, todo, devices)):
@@ -348,7 +357,7 @@ def run_spec(
         if on_chunk is not None:
             on_chunk(c, n_chunks - len(todo) + k + 1, n_chunks)
     bar.close()
-    summary = write_summary(out)
+    summary = sweep_processes.finish(out, write_summary)  # processes: all done, then process 0
     wall = time.perf_counter() - start
     return SweepResult(
         path=path,
