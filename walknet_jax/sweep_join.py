@@ -6,13 +6,14 @@ environment, then SLURM / Open MPI as JAX detects them; see ``sweep_processes``)
 and checks that all processes were started for the same count. JAX's own join ends the
 process with a multi-line fatal log when it times out; :func:`connect` waits for it in a
 thread with its own deadline (``--join-timeout``, default 120 s) and raises
-:class:`~walknet_jax.sweep_processes.JoinTimeout` with one line instead, saying whether the
+:class:`JoinTimeout` with one line instead, saying whether the
 coordinator could not be reached at all or was reached but not every process came.
 """
 
 from __future__ import annotations
 
 import argparse
+import errno
 import os
 import socket
 import sys
@@ -21,6 +22,19 @@ import threading
 import jax
 
 from walknet_jax import sweep_processes as P
+
+
+class JoinFailed(P.ProcessError):
+    """``jax.distributed.initialize`` did not complete; JAX's half-made state cannot be shut
+    down cleanly: end the process with ``os._exit``."""
+
+
+class JoinTimeout(JoinFailed):
+    """Not all processes joined in time (JAX's join is still waiting in its thread)."""
+
+
+class PortInUse(JoinFailed):
+    """Process 0 cannot listen on the coordinator's port."""
 
 
 def _cluster():
@@ -89,9 +103,27 @@ def _reachable(address: str) -> bool:
         return False
 
 
+def _port_taken(coordinator: str) -> bool:
+    """Whether process 0 cannot bind the coordinator's port (JAX may crash on that)."""
+    port = int(coordinator.rpartition(":")[2])
+    bind = os.environ.get("JAX_COORDINATOR_BIND_ADDRESS", f"[::]:{port}")
+    host, _, bind_port = bind.rpartition(":")
+    family = socket.AF_INET6 if ":" in host.strip("[]") else socket.AF_INET
+    try:
+        with socket.socket(family, socket.SOCK_STREAM) as s:
+            s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            s.bind((host.strip("[]"), int(bind_port)))
+    except OSError as err:
+        return err.errno == errno.EADDRINUSE
+    return False
+
+
 def _initialize(coordinator, count, index, source, timeout_s: float) -> None:
     box: dict = {}
     explicit = source == "flags/env"
+    where = f"process {index} of {count}"
+    if index == 0 and explicit and _port_taken(coordinator):
+        raise PortInUse(f"{where}: the coordinator cannot listen on {coordinator}: port in use")
 
     def join():
         try:
@@ -109,24 +141,21 @@ def _initialize(coordinator, count, index, source, timeout_s: float) -> None:
     thread = threading.Thread(target=join, name="walknet-join", daemon=True)
     thread.start()
     thread.join(timeout_s)
-    where = f"process {index} of {count}"
     if thread.is_alive():
         if index != 0 and not _reachable(coordinator):
-            raise P.JoinTimeout(
+            raise JoinTimeout(
                 f"{where} cannot reach the coordinator at {coordinator} within {timeout_s:.0f} s: "
                 "start process 0 (it serves the coordinator) and check address, port and firewall"
             )
-        raise P.JoinTimeout(
+        raise JoinTimeout(
             f"{where}: not all {count} processes joined the coordinator at {coordinator} within "
             f"{timeout_s:.0f} s: start ids 0-{count - 1}, all with the same process count"
         )
     if "error" in box:
         text = str(box["error"]).strip().splitlines()[0]
         if "Failed to start RPC server" in text:
-            raise P.ProcessError(
-                f"{where}: the coordinator cannot listen on {coordinator} ({text})"
-            )
-        raise P.ProcessError(f"{where}: jax.distributed.initialize failed: {text}")
+            raise PortInUse(f"{where}: the coordinator cannot listen on {coordinator} ({text})")
+        raise JoinFailed(f"{where}: jax.distributed.initialize failed: {text}")
 
 
 def _agree_on_count(procs: P.Processes, timeout_s: float) -> None:
@@ -157,8 +186,9 @@ def connect(coordinator=None, num_processes=None, process_id=None, join_timeout=
         this process's :class:`~walknet_jax.sweep_processes.Processes` (one process: count 1).
 
     Raises:
-        ProcessError: inconsistent settings, a coordinator port in use, different counts;
-        JoinTimeout: not all processes joined in time (end the process with ``os._exit``).
+        ProcessError: inconsistent settings or different process counts;
+        JoinFailed: JAX's join failed (:class:`PortInUse`: the coordinator's port is taken;
+        :class:`JoinTimeout`: not all processes joined in time): end with ``os._exit``.
     """
     timeout_s = float(P.JOIN_TIMEOUT_S if join_timeout is None else join_timeout)
     if P.current().count > 1:
@@ -202,10 +232,9 @@ def connect_cli(args) -> P.Processes:
     (status 1; :data:`~walknet_jax.sweep_processes.PORT_IN_USE` when the port is taken)."""
     try:
         return connect(args.coordinator, args.num_processes, args.process_id, args.join_timeout)
-    except P.JoinTimeout as err:
+    except JoinFailed as err:
         print(f"error: {err}", file=sys.stderr, flush=True)
-        os._exit(1)  # JAX's join thread cannot be stopped; a normal exit would wait for it
+        sys.stdout.flush()
+        os._exit(P.PORT_IN_USE if isinstance(err, PortInUse) else 1)  # JAX cannot shut down
     except P.ProcessError as err:
-        status = P.PORT_IN_USE if "cannot listen" in str(err) else 1
-        print(f"error: {err}", file=sys.stderr, flush=True)
-        sys.exit(status)
+        raise SystemExit(f"error: {err}") from None

@@ -69,10 +69,6 @@ class Relayed(ProcessError):
     """Another process failed; the message is its own."""
 
 
-class JoinTimeout(ProcessError):
-    """Not all processes joined in time. JAX's join cannot be cancelled: end with ``os._exit``."""
-
-
 @dataclasses.dataclass
 class Processes:
     """This process's place in the sweep.
