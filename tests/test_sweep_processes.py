@@ -268,6 +268,7 @@ def test_processes_that_disagree_stop_with_one_line(partial, work, tmp_path, cas
     assert _store_files(tmp_path) == before
 
 
+@pytest.mark.slow
 def test_launcher_retries_when_the_coordinator_port_is_taken(ref, work, tmp_path, monkeypatch):
     shutil.copytree(ref / sweep_engine.STORE, tmp_path / sweep_engine.STORE)  # all chunks done
     with socket.socket() as taken:
