@@ -204,25 +204,35 @@ def connect(coordinator=None, num_processes=None, process_id=None, join_timeout=
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    """The multi-process flags of ``walknet sweep spec``."""
+    """The multi-process flags of ``walknet sweep spec`` (docs/multiprocess.md)."""
     p.add_argument(
         "--processes",
         type=int,
         default=None,
-        help="start this many local processes with a loopback coordinator (one per GPU on a "
-        "multi-GPU host; on a CPU each gets cores/N CPU devices); default: this process only",
+        metavar="N",
+        help="start N local processes with a loopback coordinator (one per GPU on a multi-GPU "
+        "host; on a CPU each gets cores/N CPU devices); default: this process only",
+    )
+    default = "default ${}, else SLURM / Open MPI, else one process"
+    p.add_argument(
+        "--coordinator",
+        metavar="HOST:PORT",
+        help="process 0's coordinator address; " + default.format(P.ENV_COORDINATOR),
     )
     p.add_argument(
-        "--coordinator", default=None, help=f"HOST:PORT of process 0 (${P.ENV_COORDINATOR})"
+        "--num-processes",
+        type=int,
+        metavar="N",
+        help="process count; " + default.format(P.ENV_COUNT),
     )
     p.add_argument(
-        "--num-processes", type=int, default=None, help=f"process count (${P.ENV_COUNT})"
+        "--process-id", type=int, metavar="I", help="this process's id; " + default.format(P.ENV_ID)
     )
-    p.add_argument("--process-id", type=int, default=None, help=f"this process's id (${P.ENV_ID})")
     p.add_argument(
         "--join-timeout",
         type=float,
         default=P.JOIN_TIMEOUT_S,
+        metavar="S",
         help="seconds to wait for all processes to join the coordinator (default %(default)s)",
     )
 

@@ -7,7 +7,7 @@
 # Expected wall time on 2 H100s: about 5 minutes (3 sweeps of ~1 min: start-up and compile
 # ~30 s per process, simulation ~1 s, host-side gait analysis ~10 s per process).
 # --small: the same on this CPU (2 processes × 1 CPU device vs 1 × 1 and 1 × 2; 64 runs × 2 s),
-# about 3 minutes on a loaded 2-core machine.
+# about 4 minutes on the loaded 2-core development machine (4.2 min measured, load ~12).
 #
 # Writes $OUT/processes_summary.json and $OUT/processes.tar.gz (logs, summaries; no stores).
 set -uo pipefail
