@@ -231,25 +231,29 @@ def test_a_store_of_another_spec_stops_every_process(partial, work, tmp_path):
     assert _store_files(tmp_path) == before and not (tmp_path / sweep_lease.LEASE).exists()
 
 
-DISAGREE = {  # process 1's settings that differ from process 0's
-    "count": ({"WALKNET_NUM_PROCESSES": "3"}, "spec.json", "started for different process counts"),
-    "spec": ({}, "other.json", "disagree on the spec hash"),
+DISAGREE = {  # process 1's environment, spec, output directory where they differ from 0's
+    "count": ({"WALKNET_NUM_PROCESSES": "3"}, "spec.json", ".", "different process counts"),
+    "spec": ({}, "other.json", ".", "disagree on the spec hash"),
+    "directory": ({}, "spec.json", "elsewhere", "process 1 of 2 does not see"),
 }
+SLOW = pytest.mark.slow
 
 
-@pytest.mark.parametrize("case", ["count", pytest.param("spec", marks=pytest.mark.slow)])
+@pytest.mark.parametrize(  # directory: process 1 waits 30 s for a slow shared file system
+    "case", ["count", pytest.param("spec", marks=SLOW), pytest.param("directory", marks=SLOW)]
+)
 def test_processes_that_disagree_stop_with_one_line(partial, work, tmp_path, case):
     shutil.copytree(partial, tmp_path, dirs_exist_ok=True)
     before = _store_files(tmp_path)
-    differ, spec1, match = DISAGREE[case]
+    differ, spec1, out1, match = DISAGREE[case]
     address = f"127.0.0.1:{sweep_launch.free_port()}"
     children = []
-    for pid, spec in ((0, "spec.json"), (1, spec1)):
+    for pid, spec, out in ((0, "spec.json", tmp_path), (1, spec1, tmp_path / out1)):
         env = {"JAX_COORDINATOR_ADDRESS": address, "WALKNET_NUM_PROCESSES": "2"}
         env |= {"WALKNET_PROCESS_ID": str(pid)} | (differ if pid == 1 else {})
         children.append(
             subprocess.Popen(
-                _cmd(work, tmp_path, spec=spec),
+                _cmd(work, out, spec=spec),
                 env=_env(work, **env),
                 cwd=ROOT,
                 stdout=subprocess.PIPE,
@@ -355,3 +359,5 @@ def test_launcher_passes_the_command_on_without_processes():
     env = sweep_launch.child_env(1, 2, 5555)
     assert env["JAX_COORDINATOR_ADDRESS"] == env["JAX_COORDINATOR_BIND_ADDRESS"] == "127.0.0.1:5555"
     assert (env["WALKNET_NUM_PROCESSES"], env["WALKNET_PROCESS_ID"]) == ("2", "1")
+    with pytest.raises(SystemExit, match="drop --coordinator"):
+        sweep_launch.launch([*argv, "--process-id", "1"], 2, Path("unused"))

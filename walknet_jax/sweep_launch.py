@@ -135,6 +135,12 @@ def launch(argv: list[str], n: int, out: Path) -> int:
     if n < 1:
         raise SystemExit(f"error: --processes must be ≥ 1, got {n}")
     argv = child_argv(argv)
+    own = ("--coordinator", "--num-processes", "--process-id")
+    if any(a.split("=")[0] in own for a in argv):
+        raise SystemExit(
+            "error: --processes starts its own processes and coordinator: drop "
+            "--coordinator, --num-processes and --process-id"
+        )
     logs = Path(out) / "logs"
     logs.mkdir(parents=True, exist_ok=True)
     for _ in range(3):  # a port taken between free_port() and the coordinator's bind: retry

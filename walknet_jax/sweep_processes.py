@@ -175,7 +175,7 @@ class Processes:
                 self.nonce = lease.nonce
             else:
                 setup = self.gather("setup", SETUP_TIMEOUT_S, "the store", who=[0])[0]
-                self._see_lease(out, setup["nonce"])
+                self._see_store(out, setup["nonce"])
                 kwargs = kwargs | {"overwrite": False}  # process 0 discarded the old store
             result = fn(spec, out, **kwargs)
         except BaseException as err:
@@ -201,13 +201,19 @@ class Processes:
                     "with the same spec file and options"
                 )
 
-    def _see_lease(self, out: Path, nonce: str) -> None:
-        path, deadline = out / sweep_lease.LEASE, time.monotonic() + 30.0
-        while (sweep_lease.read(path) or {}).get("nonce") != nonce:
+    def _see_store(self, out: Path, nonce: str) -> None:
+        """Wait until process 0's lease and complete store are visible here (shared file
+        systems may show new files late); a store seen incomplete would be discarded."""
+        from walknet_jax.sweep_engine import STORE
+
+        lease, deadline = out / sweep_lease.LEASE, time.monotonic() + 30.0
+        while (sweep_lease.read(lease) or {}).get("nonce") != nonce or not (
+            out / STORE / ".zmetadata"
+        ).exists():
             if time.monotonic() > deadline:
                 raise ProcessError(
-                    f"{self.name} does not see {path} that process 0 wrote: all processes "
-                    "need the output directory on one shared file system"
+                    f"{self.name} does not see {lease} and {out / STORE} that process 0 wrote: "
+                    "all processes need the output directory on one shared file system"
                 )
             time.sleep(0.5)
 
