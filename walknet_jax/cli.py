@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from walknet_jax import presets
+from walknet_jax import presets, sweep_join
 from walknet_jax.sweep_records import HELP as RECORDS_HELP
 
 PRESET_HELP = (
@@ -170,7 +170,7 @@ def cmd_run(args) -> int:
 def _run_engine(spec, out: Path, args, replace_other: bool):
     """``sweep_engine.run_spec`` with the CLI's errors; ``replace_other``: a store of another
     spec in ``out`` is replaced (else refused)."""
-    from walknet_jax import sweep_engine
+    from walknet_jax import sweep_engine, sweep_lease, sweep_processes
 
     overwrite = getattr(args, "overwrite", False)
     if replace_other and not overwrite:
@@ -180,7 +180,7 @@ def _run_engine(spec, out: Path, args, replace_other: bool):
         return sweep_engine.run_spec(
             spec, out, chunk_size=args.chunk, progress=not args.no_progress, overwrite=overwrite
         )
-    except sweep_engine.SweepError as err:
+    except (sweep_engine.SweepError, sweep_processes.ProcessError, sweep_lease.LeaseError) as err:
         raise SystemExit(f"error: {err}") from None
 
 
@@ -261,10 +261,13 @@ def cmd_sweep(args) -> int:
 
 
 def cmd_sweep_spec(args) -> int:
-    from walknet_jax import sweep_engine
+    from walknet_jax import sweep_engine, sweep_launch, sweep_lease, sweep_processes
     from walknet_jax.sweep_spec import SpecError, SweepSpec, load_spec
 
     out = Path(args.out)
+    if args.processes is not None:  # N local processes of this command (docs/multiprocess.md)
+        return sweep_launch.launch(getattr(args, "argv", sys.argv[1:]), args.processes, out)
+    procs = sweep_join.connect_cli(args)  # before JAX starts: jax.distributed for N processes
     try:
         spec = load_spec(args.file)
         changes = {"preset": args.preset, "records": args.records}
@@ -276,8 +279,9 @@ def cmd_sweep_spec(args) -> int:
     if args.resume and not (out / sweep_engine.STORE).exists():
         raise SystemExit(f"error: --resume: {out / sweep_engine.STORE} does not exist")
     res = _run_engine(spec, out, args, replace_other=False)
+    on = f" on {procs.count} processes ({procs.name}: {procs.mine[0]})" if procs.count > 1 else ""
     print(
-        f"{res.n_runs} runs, {res.chunks_run} of {res.n_chunks} chunks run now "
+        f"{res.n_runs} runs, {res.chunks_run} of {res.n_chunks} chunks run now{on} "
         f"({res.chunks_skipped} already done) {_speed_line(res)}; records: {res.records}; "
         f"wrote {res.path}, {out / 'summary.csv'}, {out / 'spec.json'}"
     )
@@ -438,6 +442,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     spec.add_argument("--overwrite", action="store_true", help="discard an existing store")
     spec.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    sweep_join.add_arguments(spec)  # --processes, --coordinator, … (docs/multiprocess.md)
     spec.set_defaults(func=cmd_sweep_spec)
 
     bench = sub.add_parser(
@@ -531,6 +536,7 @@ def main(argv: list[str] | None = None) -> int:
     on the persistent compilation cache (``compile_cache``); called with an argument list
     (tests, other scripts) it leaves the process's devices and JAX's settings alone."""
     args = build_parser().parse_args(argv)
+    args.argv = sys.argv[1:] if argv is None else list(argv)  # for `sweep spec --processes`
     if argv is None:
         from walknet_jax import compile_cache, host_devices
 

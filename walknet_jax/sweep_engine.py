@@ -21,6 +21,10 @@ file per chunk, written atomically last). Re-running the same spec skips done ch
 the identical dataset; a store made by a different spec (other hash) is refused. Per-run
 summary metrics (DESIGN §6.1) are (run,) variables of the store and ``OUT/summary.csv`` (and
 ``summary.parquet`` when pyarrow is installed); ``has_record`` says which runs have records.
+
+Under N processes (``jax.distributed``; ``sweep_processes``, ``docs/multiprocess.md``) every
+process runs its share of the chunks on its local devices into the same store; the store does
+not depend on the process count, and a resume may use any count.
 """
 
 from __future__ import annotations
@@ -42,7 +46,9 @@ import xarray as xr
 import zarr
 from tqdm.auto import tqdm
 
-from walknet_jax import gait, host_devices, io, legs, sweep_program, sweep_records, sweep_writer
+from walknet_jax import (
+    gait, host_devices, io, legs, sweep_processes, sweep_program, sweep_records, sweep_writer,
+)  # fmt: skip
 from walknet_jax.struct import set_path
 from walknet_jax.sweep_spec import SweepSpec
 from walknet_jax.sweep_writer import ChunkResult
@@ -368,8 +374,10 @@ class SweepResult:
     """What :func:`run_spec` did.
 
     Attributes:
-        path: the zarr store; summary: one row per run (DESIGN §6.1 columns first).
-        n_runs, chunk_size, n_chunks: the sweep's size; chunks_run, chunks_skipped: this call.
+        path: the zarr store; summary: one row per run (DESIGN §6.1 columns first; None on
+            processes other than 0 of a multi-process sweep).
+        n_runs, chunk_size, n_chunks: the sweep's size; chunks_run, chunks_skipped: this call
+            (all processes together).
         wall_s: wall time of this call, s; runs_per_s: runs executed per second of it.
         compiles: traces of the chunk program during this call (1 for a fresh process).
         compile_s: seconds of that tracing and compiling (part of ``wall_s``).
@@ -395,6 +403,7 @@ class SweepResult:
     timeline: dict = dataclasses.field(default_factory=dict)
 
 
+@sweep_processes.coordinated  # processes: agree, lease, process 0 prepares the store
 def run_spec(
     spec: SweepSpec,
     out: str | Path,
@@ -442,7 +451,8 @@ def run_spec(
         if group.attrs.get("git_sha") != io.git_sha():
             warnings.warn(f"{path} was started by code {group.attrs.get('git_sha')}", stacklevel=2)
         chunk_size = stored
-    chunk_size = chunk_size or auto_chunk_size(spec, n, devices)
+    per_process = math.ceil(n / sweep_processes.current().count)  # processes: each gets chunks
+    chunk_size = chunk_size or auto_chunk_size(spec, per_process, devices)
     if chunk_size % len(devices):
         raise SweepError(f"chunk_size {chunk_size} is no multiple of the {len(devices)} devices")
     n_chunks = math.ceil(n / chunk_size)
@@ -455,6 +465,7 @@ def run_spec(
     (out / "spec.json").write_text(spec.to_json() + "\n")
     done = np.asarray(group["done"][:], bool)
     todo = [c for c in range(n_chunks) if not done[c * chunk_size : (c + 1) * chunk_size].all()]
+    todo = sweep_processes.share(todo, chunk_size, n)  # processes: this process's chunks
     n_todo = sum(min(chunk_size, n - c * chunk_size) for c in todo)
     bar = tqdm(
         total=n, initial=n - n_todo, unit="run", unit_scale=n >= 10_000, desc=spec.name,
@@ -463,7 +474,7 @@ def run_spec(
     runner = preparing.result() if preparing else None
     run_chunks(runner, group, out, todo, bar, on_chunk)
     bar.close()
-    summary = write_summary(out)
+    summary = sweep_processes.finish(out, write_summary)  # processes: all done, then process 0
     wall = time.perf_counter() - start
     return SweepResult(
         path=path,
