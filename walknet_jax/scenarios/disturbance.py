@@ -29,8 +29,9 @@ the definitions of matching patterns are in ``pattern``'s module doc (every leg'
 phase within 0.1 cycles, the period within 15 %).
 
 Measured (full version, 81 disturbances of L1, L2, L3 at 0.4, 0.5, 0.75 m/s, 4 and 8 cm pushes,
-2026-12-14, before the controller counted time in integer control steps): 72 back in the same
-pattern within 3 steps, 77 converged to their final pattern within 3 steps; sideways pushes
+2026-12-20, integer step clock; ``results/scenarios/disturbance``): 79 (97.5 %) in a stable
+pattern within 3 steps (the judged reading), 73 back in the same pattern, 78 converged to their
+final pattern within 3 steps (on the float clock of 2026-12-14: 72 and 77); sideways pushes
 always within 1 step. Misses of the same-pattern reading: at 0.4 m/s (tetrapod) the held swings
 of every leg and the forward pushes of L1 end, within 1–2 steps, in a stable pattern other than
 the undisturbed one; at 0.5 m/s the held swings of L1 and L3 need 4 and 8 steps; at 0.75 m/s two
