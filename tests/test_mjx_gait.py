@@ -75,8 +75,9 @@ def test_period_falls_and_swing_stays_put(continuum):
 
 
 def test_tuned_mjx_differences_are_the_documented_ones():
-    """``tuned_mjx`` = the first tuned preset without speed coupling; ``tuned`` = the same plus
-    its rule-2 change (both documented in ``presets``)."""
+    """``tuned_mjx`` = the first tuned preset without speed coupling and with the posture
+    adaptation after amputation (the identity for the intact body, ``tests/test_posture.py``);
+    ``tuned`` = the same plus its rule-2 change (all documented in ``presets``)."""
     mjx_p, kin_p = presets.get_preset("tuned_mjx"), presets.get_preset("tuned")
     first = presets._tuned_2013()
 
@@ -88,7 +89,11 @@ def test_tuned_mjx_differences_are_the_documented_ones():
             if not np.array_equal(np.asarray(leaf), np.asarray(flat_b[path]))
         )
 
-    assert differing(mjx_p, first) == [".stance.leg_speed_coupling"]
+    assert differing(mjx_p, first) == [
+        ".stance.leg_speed_coupling",
+        ".swing.amputation_shift_x",
+        ".swing.amputation_shift_y",
+    ]
     assert float(mjx_p.stance.leg_speed_coupling) == 0.0
     assert differing(kin_p, first) == [
         ".rules.r1_stance_ratio",

@@ -26,6 +26,7 @@ from walknet_jax import (
     gates,
     motivation,
     pep,
+    posture,
     rule6,
     rules,
     stance_net,
@@ -50,6 +51,7 @@ def init_controller(params: Params, cfg: Config, key: jax.Array | None = None) -
     A negative velocity command starts it walking backward: backward and target_bw units on,
     the backward rules' channels open and the swing targets at the bw AEPs.
     """
+    params = posture.adapt(params)  # step ranges of the remaining legs (amputation)
     activation = jnp.asarray(motivation.initial_activation(), dtype=jnp.float32)
     present = params.leg_mask
     leg_idx = T.N_GLOBAL_UNITS + T.LEG * 6 + jnp.arange(6)
@@ -115,9 +117,11 @@ def prepare(params: Params, cfg: Config) -> dict:
     The per-edge rule tables of ``Config.rule_edges`` (``channels.edge_tables``) and the
     gathered motivation weights of ``Config.motivation_connections``; empty for the dense
     Config. ``rollout.simulate`` computes it once per rollout, outside the time scan, and
-    passes it to every step (gathers inside the scan are not hoisted by XLA on CPU).
+    passes it to every step (gathers inside the scan are not hoisted by XLA on CPU). Always
+    holds ``"swing"``, the Swing-net/Target-net parameters with the step ranges adapted to the
+    leg mask (``posture.adapted_swing``; ``params.swing`` itself for the intact body).
     """
-    out = {}
+    out = {"swing": posture.adapted_swing(params)}
     if cfg.rule_edges:
         out["edges"] = channels.edge_tables(params, cfg.rule_edges)
     if cfg.motivation_connections and cfg.motivation_weights is None:
@@ -148,6 +152,7 @@ def walknet_step(
     """
     dt = cfg.ctrl_dt
     prepared = prepare(params, cfg) if prepared is None else prepared
+    params = params.replace(swing=prepared["swing"])  # posture after amputation (posture.py)
     mp = params.motivation
 
     # 1. Motivation-unit outputs.
@@ -307,6 +312,7 @@ def pep_threshold_of(params: Params, state: ControllerState) -> jnp.ndarray:
     leg_o = motivation.leg_outputs(state.activation)
     o = motivation.outputs(state.activation)
     direction = jnp.where(o[T.FORWARD] >= o[T.BACKWARD], 1.0, -1.0)
-    _, pep_x = target_net.memories(leg_o[T.TARGET_FW], leg_o[T.TARGET_BW], params.swing)
+    swing = posture.adapted_swing(params)
+    _, pep_x = target_net.memories(leg_o[T.TARGET_FW], leg_o[T.TARGET_BW], swing)
     shift = state.pep_shift + state.pep_offset
     return pep.pep_threshold(pep_x, state.aep_target, shift, direction, params.rules)

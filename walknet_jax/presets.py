@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from walknet_jax import legs, motivation, rule6
+from walknet_jax import legs, motivation, posture, rule6
 from walknet_jax import swing_reflexes as reflexes
 from walknet_jax import types as T
 
@@ -89,6 +89,9 @@ def _swing_seed2013() -> dict:
         aep_x_bw=centre - half,
         pep_x_bw=centre + half,
         foot_y=legs.SIDE * 0.31,
+        # No posture adaptation after amputation (posture.py).
+        amputation_shift_x=np.zeros((6, 6)),
+        amputation_shift_y=np.zeros((6, 6)),
     )
 
 
@@ -294,12 +297,36 @@ def tuned_mjx(velocity: float = 0.3) -> T.Params:
       physical body it commands a 0.5–0.875·v step every time a leg lifts or lands, and the
       resulting accelerations (±5 m/s² at 0.75 m/s) pitch the body and unload the front legs.
       The measured speed then equals the command (tuned's is up to 30 % below it at low speed).
+    * posture adaptation after amputation (``posture.py``; the identity for the intact body, so
+      the intact results are those without it, bit for bit): the remaining legs' step ranges
+      move toward a lost leg, as insects' do (Wendler 1964; Graham 1977: after a hind-leg loss
+      the ipsilateral middle leg steps further back). A lost hind leg moves the ipsilateral
+      middle leg 15 cm and the contralateral hind leg 12 cm rearward, every other remaining leg
+      6 cm, and the ipsilateral front and middle feet 4 cm outward; a lost front leg moves the
+      ipsilateral middle leg 14 cm and the contralateral front and middle legs 6 cm forward; a
+      lost middle leg moves its ipsilateral front leg 4 cm back and its hind leg 4 cm forward.
+      Several losses add up; positions are clipped into the legs' reach. Without it the MJX
+      hexapod never walks after a hind-leg loss at 0.25–0.4 m/s (``results/mjx_amputation/``:
+      the centre of mass leaves the support polygon whenever the ipsilateral middle leg swings,
+      and the body tips over the missing corner). The directions follow the literature and the
+      support polygon; the sizes are this package's choice (variants on CPU, then the GPU
+      matrix of ``sweeps/mjx_amputation.py``).
 
     Same velocity range as ``tuned`` (0.05–0.75 m/s): the tripod (TCS ≥ 0.6) needs ≈ 0.7 m/s
     with these rules on either body.
     """
     params = _tuned_2013(velocity)
-    params = params.replace(stance=params.stance.replace(leg_speed_coupling=np.array(0.0)))
+    rear = {"ipsi_front": -0.06, "contra_front": -0.06, "contra_middle": -0.06}
+    shift_x = posture.role_matrix(
+        front={"ipsi_middle": 0.14, "contra_front": 0.06, "contra_middle": 0.06},
+        middle={"ipsi_front": -0.04, "ipsi_hind": 0.04},
+        hind=rear | {"ipsi_middle": -0.15, "contra_hind": -0.12},
+    )
+    shift_y = posture.role_matrix(hind={"ipsi_front": 0.04, "ipsi_middle": 0.04})
+    params = params.replace(
+        stance=params.stance.replace(leg_speed_coupling=np.array(0.0)),
+        swing=params.swing.replace(amputation_shift_x=shift_x, amputation_shift_y=shift_y),
+    )
     return T.as_array_tree(params)
 
 

@@ -158,6 +158,11 @@ class SwingParams(PyTreeNode):
         aep_x_fw, pep_x_fw: (6,) forward-walking AEP / PEP x, body frame, m.
         aep_x_bw, pep_x_bw: (6,) backward-walking AEP / PEP x, body frame, m.
         foot_y: (6,) lateral foot position of the default posture, body frame, m.
+        amputation_shift_x: (6, 6) ``[missing, receiver]`` posture adaptation after amputation
+            (``posture.py``): a missing leg shifts each remaining leg's AEP and PEP (both
+            walking directions) by this along the body axis, m (> 0 forward); 0 = none.
+        amputation_shift_y: (6, 6) ``[missing, receiver]``: and its lateral foot position by
+            this away from the body midline, m; 0 = none.
     """
 
     gain: Array
@@ -171,6 +176,8 @@ class SwingParams(PyTreeNode):
     aep_x_bw: Array
     pep_x_bw: Array
     foot_y: Array
+    amputation_shift_x: Array
+    amputation_shift_y: Array
 
 
 class SwingReflexParams(PyTreeNode):

@@ -20,7 +20,7 @@ import itertools
 import jax
 import jax.numpy as jnp
 
-from walknet_jax import gates, kinematics, legs
+from walknet_jax import gates, kinematics, legs, posture
 from walknet_jax.struct import PyTreeNode
 from walknet_jax.types import Commands, Config, Params, Sensors
 
@@ -61,7 +61,7 @@ def start_posture(params: Params) -> jnp.ndarray:
 
     Missing legs are folded up (foot 0.1 m above the body origin's height plane).
     """
-    sw = params.swing
+    sw = posture.adapted_swing(params)  # step ranges after amputation
     foot_x = sw.aep_x_fw + params.start_phase * (sw.pep_x_fw - sw.aep_x_fw)
     height = params.stance.body_height
     z = jnp.where(params.leg_mask > 0.5, -height, 0.1)

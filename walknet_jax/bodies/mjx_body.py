@@ -58,7 +58,7 @@ import numpy as np
 with contextlib.redirect_stdout(sys.stderr):
     from mujoco import mjx
 
-from walknet_jax import kinematics, legs
+from walknet_jax import kinematics, legs, posture
 from walknet_jax.struct import PyTreeNode
 from walknet_jax.types import Config, Params, Sensors
 
@@ -194,7 +194,7 @@ def initial_joint_angles(params: Params) -> Array:
     ``params.stance.body_height`` with the feet on the floor (as on the kinematic body).
     Amputated legs take the folded stump posture. Angles are clipped to the joint ranges.
     """
-    sw = params.swing
+    sw = posture.adapted_swing(params)  # step ranges after amputation
     x = sw.aep_x_fw + params.start_phase * (sw.pep_x_fw - sw.aep_x_fw)
     q = kinematics.default_stance_posture(x, sw.foot_y, params.stance.body_height)
     q = jnp.clip(q, legs.JOINT_LIMITS[..., 0], legs.JOINT_LIMITS[..., 1])
