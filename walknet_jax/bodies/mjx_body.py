@@ -356,23 +356,31 @@ def advance(params: Params, cfg: Config, state: MjxBodyState, commands) -> MjxBo
     )
 
 
+#: A foot within this distance (m²-scaled cross product) outside an edge's line still counts as on
+#: its inner side (as ``kinematic.HULL_TOLERANCE``): the two end points of a two-foot support and
+#: collinear feet, whose side is zero up to float32 rounding, must not reject a hull edge.
+HULL_TOLERANCE = 1e-6
+
+
 def _support_margin(points: Array, present: Array, com: Array) -> Array:
     """Signed distance (m) of ``com`` (2,) to the convex hull of ``points[present]`` (6, 2).
 
     > 0 inside. An edge i→j is a hull edge when every other present point lies to its left; the
     margin is the smallest signed distance to such edges (exact inside; outside a lower bound in
-    magnitude). Fewer than 3 points give a margin ≤ 0.
+    magnitude). Two points give minus the distance to their line; one gives minus the distance
+    to it. Computed relative to ``com``: world coordinates grow as the body walks, and their
+    float32 rounding would otherwise decide the side of collinear points.
     """
-    d = points[None, :, :] - points[:, None, :]  # [i, j] = p_j − p_i
-    rel = points[None, :, :] - points[:, None, :]  # [i, k] = p_k − p_i
-    cross = d[:, :, None, 0] * rel[:, None, :, 1] - d[:, :, None, 1] * rel[:, None, :, 0]
+    p = points - com[None, :]
+    d = p[None, :, :] - p[:, None, :]  # [i, j] = p_j − p_i
+    cross = d[:, :, None, 0] * d[:, None, :, 1] - d[:, :, None, 1] * d[:, None, :, 0]
     other = present[None, None, :] & (jnp.arange(6)[None, None, :] != jnp.arange(6)[:, None, None])
-    left = jnp.all(jnp.where(other, cross >= -1e-9, True), axis=-1)
+    left = jnp.all(jnp.where(other, cross >= -HULL_TOLERANCE, True), axis=-1)
     length = jnp.sqrt(jnp.sum(d**2, axis=-1)) + 1e-9
-    c = com[None, None, :] - points[:, None, :]
+    c = -p[:, None, :]  # com − p_i
     dist = (d[..., 0] * c[..., 1] - d[..., 1] * c[..., 0]) / length
     valid = left & present[:, None] & present[None, :] & ~jnp.eye(6, dtype=bool)
-    point_dist = -jnp.min(jnp.where(present, jnp.linalg.norm(points - com, axis=-1), 1e3))
+    point_dist = -jnp.min(jnp.where(present, jnp.linalg.norm(p, axis=-1), 1e3))
     return jnp.where(jnp.any(valid), jnp.min(jnp.where(valid, dist, 1e3)), point_dist)
 
 
