@@ -1,5 +1,5 @@
 """The ``walknet`` console script (DESIGN §6.1): ``run``, ``sweep velocity``, ``sweep amputation``,
-``sweep spec``, ``bench``, ``fit``, ``scenario``. Every command takes ``--preset`` and ``--out``; long work shows a progress bar."""
+``sweep spec``, ``bench``, ``fit``, ``scenario``, ``render``. Every command takes ``--preset`` and ``--out``; long work shows a progress bar."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from walknet_jax import presets
+from walknet_jax import presets, render_cli
 
 PRESET_HELP = (
     f"parameter preset: {', '.join(presets.PRESETS)} (default {presets.DEFAULT_PRESET!r}, the preset "
@@ -462,6 +462,7 @@ def build_parser() -> argparse.ArgumentParser:
     sc.add_argument("--out", default=None, help="output directory (default results/scenarios/NAME)")
     sc.add_argument("--quick", action="store_true", help="the small version the tests run")
     sc.set_defaults(func=cmd_scenario)
+    render_cli.add_parser(sub)
     return parser
 
 

@@ -2,13 +2,12 @@
 
 ``trajectory`` records the whole posture (root pose + 18 joint angles) of a closed-loop run at
 every control step, for either body; ``draw_hexapod``, ``frame_view``, ``filmstrip`` and
-``animation`` draw it as a 3-D stick figure with matplotlib (works without OpenGL);
-``mujoco_frames`` renders it with MuJoCo's own renderer where an OpenGL context exists.
+``animation`` draw it as a 3-D stick figure with matplotlib (works without OpenGL), and
+``stick_frames`` turns it into video frames; ``render.py`` renders it with MuJoCo's own renderer
+where an OpenGL context exists.
 """
 
 from __future__ import annotations
-
-import warnings
 
 import jax
 import jax.numpy as jnp
@@ -171,26 +170,33 @@ def animation(traj: dict, n_frames: int, leg_mask=None, title: str = ""):
     return FuncAnimation(fig, frame, frames=n_frames, interval=1000 * step)
 
 
-def mujoco_frames(qpos: np.ndarray, width: int = 320, height: int = 240) -> list | None:
-    """Offscreen MuJoCo renders of the MJX hexapod at the given ``qpos`` (N, 25), or None
-    when no OpenGL backend is available (``MUJOCO_GL=egl`` or ``osmesa`` enables one)."""
-    import mujoco
+def stick_frames(
+    traj: dict,
+    leg_mask=None,
+    width: int = 480,
+    height: int = 360,
+    fps: float = 25.0,
+    ctrl_dt: float = 0.01,
+) -> tuple[list[np.ndarray], np.ndarray]:
+    """Stick-figure frames of a :func:`trajectory` as images, for video without OpenGL.
 
-    from walknet_jax.bodies import mjx_body
+    The same frame times as ``render.frames`` (``render.frame_indices``).
 
-    try:
-        model = mujoco.MjModel.from_xml_path(str(mjx_body.MODEL_PATH))
-        data = mujoco.MjData(model)
-        with warnings.catch_warnings():  # GLFW warns before it fails without a display
-            warnings.simplefilter("ignore")
-            renderer = mujoco.Renderer(model, height, width)
-    except Exception:  # noqa: BLE001 - any GL failure means: fall back to stick figures
-        return None
-    frames = []
-    for q in qpos:
-        data.qpos[:] = q
-        mujoco.mj_forward(model, data)
-        renderer.update_scene(data)
-        frames.append(renderer.render().copy())
-    renderer.close()
-    return frames
+    Returns:
+        (list of (height, width, 3) uint8 images, (n,) their times in s).
+    """
+    from walknet_jax.render import frame_indices
+
+    dpi = 100
+    fig = Figure(figsize=(width / dpi, height / dpi), dpi=dpi)
+    canvas = FigureCanvasAgg(fig)
+    ax = fig.add_subplot(projection="3d")
+    idx = frame_indices(len(traj["time"]), ctrl_dt, fps)
+    images = []
+    for i in idx:
+        title = f"t = {traj['time'][i]:.2f} s (red: swing)"
+        draw_hexapod(ax, traj["qpos"][i], traj["swinging"][i], leg_mask, title)
+        ax.view_init(elev=25, azim=-60)
+        canvas.draw()
+        images.append(np.asarray(canvas.buffer_rgba())[..., :3].copy())
+    return images, np.asarray(traj["time"])[idx]
