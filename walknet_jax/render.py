@@ -243,8 +243,10 @@ def write_video(images: list[np.ndarray], path: Path, fps: float) -> Path:
     if path.suffix.lower() == ".gif":
         iio.imwrite(path, stack, duration=1000.0 / fps, loop=0)
     elif path.suffix.lower() in (".mp4", ".m4v", ".mov"):
-        # macro_block_size=1: keep the size as rendered (no upscaling to multiples of 16).
-        iio.imwrite(path, stack, fps=fps, codec="libx264", macro_block_size=1, plugin="FFMPEG")
+        with warnings.catch_warnings():  # imageio-ffmpeg runs its ffmpeg binary as a subprocess
+            warnings.filterwarnings("ignore", "os.fork", RuntimeWarning)
+            # macro_block_size=1: keep the size as rendered (no upscaling to multiples of 16).
+            iio.imwrite(path, stack, fps=fps, codec="libx264", macro_block_size=1, plugin="FFMPEG")
     else:
         raise ValueError(f"video must be .mp4 or .gif, got {path.name!r}")
     return path

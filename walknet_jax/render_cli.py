@@ -119,11 +119,17 @@ def cmd_render(args) -> int:
             traj, mask, args.width, args.height, args.fps, cfg.ctrl_dt
         )
         used = f"matplotlib stick figure: {backend.message}"
-    render.write_video(images, out, args.fps)
     fig = render.filmstrip(images, times, args.frames, title=f"{title}: {reason}")
     strip.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(strip, dpi=100)
     print(f"rendered with {used}")
+    try:
+        render.write_video(images, out, args.fps)
+    except ImportError as err:
+        raise SystemExit(
+            f"error: writing {out.name} needs imageio and imageio-ffmpeg ({err}); "
+            f"pip install imageio imageio-ffmpeg. The filmstrip {strip} was written."
+        ) from None
     print(json.dumps({"walk": reason, "frames": len(images), "backend": backend.name or "stick"}))
     print(f"wrote {out}, {strip}")
     return 0
