@@ -24,27 +24,35 @@
 #
 # 1. a check that the MJX body imports and walks (if it does not, the notebook says so and
 #    falls back to the kinematic body);
-# 2. the walk as a 3-D stick-figure animation drawn from the recorded joint angles (MuJoCo's own
-#    renderer is used instead when an OpenGL backend is available, e.g. `MUJOCO_GL=egl`);
-# 3. a time slider to scrub through the walk;
-# 4. an amputation example: the same robot with one leg removed — just a different
-#    `Params.leg_mask`, the compiled program is the same.
+# 2. the walk rendered by MuJoCo offscreen (`walknet_jax.render`: EGL on a GPU machine, OSMesa
+#    on a CPU; a tracking camera, legs red in swing, dark in stance) as a video and a
+#    filmstrip — or, where no OpenGL backend exists, as a matplotlib stick-figure animation;
+# 3. a time slider to scrub through the walk (stick figure);
+# 4. an amputation example: the same robot without its left hind leg — just a different
+#    `Params.leg_mask`, the compiled program is the same. The remaining legs shift their step
+#    ranges rearward (`posture.py`), as insects do after losing a hind leg.
 #
-# MJX on a CPU compiles for a while (tens of seconds) and runs slower than the kinematic body;
-# `WALKNET_SMOKE=1` keeps the walk to 1.5 s.
+# The same pictures from the command line: `walknet render --body mjx --velocity 0.3 --mask L3
+# --out walk.mp4`. MJX on a CPU compiles for a while (tens of seconds) and runs slower than the
+# kinematic body; `WALKNET_SMOKE=1` keeps the walk to 1.5 s.
 
 # %%
 # %matplotlib inline
+# MuJoCo chooses its OpenGL backend when it is first imported: choose it first.
+from walknet_jax import render
+
+GL = render.select_backend()
+print(GL.message)
+
 import ipywidgets as widgets
-from IPython.display import HTML, display
-from matplotlib.figure import Figure
+from IPython.display import HTML, Video, display
 
 from walknet_jax import hexapod_view as hv
 from walknet_jax import notebook_widgets as nw
 from walknet_jax import plots
 from walknet_jax.legs import parse_mask
 
-PRESET = "tuned"
+PRESET = "tuned_mjx"
 VELOCITY = 0.3  # m/s
 SIZE = nw.sizes()
 print(f"smoke mode: {nw.smoke_mode()}, figures in {nw.output_dir()}")
@@ -71,33 +79,30 @@ print(f"{BODY} body, v = {VELOCITY} m/s: {reason}")
 # %% [markdown]
 # ## 2. The walk
 #
-# Stance legs are black, swinging legs red, the body outline (through the six coxae) blue. The
-# stick figure is the forward kinematics of the recorded joint angles, placed at the recorded
-# body position and orientation — exactly the chain the physics model simulates.
+# MuJoCo replays the recorded posture (root pose and 18 joint angles per control step) in the
+# physics model: stance legs dark, swinging legs red, the trunk blue, the chequered floor 0.25 m
+# per square. Without an OpenGL backend the matplotlib stick figure is shown instead (stance
+# black, swing red, body outline through the six coxae blue) — the same forward kinematics.
+
 
 # %%
-frames = (
-    hv.mujoco_frames(walk["qpos"][:: max(1, len(walk["qpos"]) // 4)]) if BODY == "mjx" else None
-)
-if frames:
-    fig_r = Figure(figsize=(3.2 * len(frames), 2.6), layout="constrained")
-    for j, img in enumerate(frames):
-        ax = fig_r.add_subplot(1, len(frames), j + 1)
-        ax.imshow(img)
-        ax.set_axis_off()
-    nw.save(fig_r, "04_mujoco_frames")
-    display(fig_r)
-else:
-    print("No OpenGL backend for MuJoCo's renderer here: showing matplotlib stick figures.")
+def show_walk(traj, name: str, title: str, leg_mask=None):
+    """Video and filmstrip of a walk: MuJoCo-rendered where GL works, else stick figures."""
+    if GL.name is not None:
+        images, times = render.frames(traj, leg_mask, width=400, height=300)
+        video = render.write_video(images, nw.output_dir() / f"{name}.mp4", fps=25.0)
+        fig = render.filmstrip(images, times, 4, title=f"{title} (MuJoCo, {GL.name})")
+        display(Video(str(video), embed=True, width=400))
+    else:
+        print(f"{GL.message}: matplotlib stick figures instead.")
+        fig = hv.filmstrip(traj, 4, leg_mask=leg_mask, title=title)
+        anim = hv.animation(traj, SIZE.n_frames, leg_mask=leg_mask, title=f"{BODY}:")
+        display(HTML(anim.to_jshtml()))
+    nw.save(fig, f"{name}_filmstrip")
+    display(fig)
 
-strip = hv.filmstrip(walk, 4, title=f"{BODY} body, v = {VELOCITY} m/s")
-nw.save(strip, "04_walk_filmstrip")
-display(strip)
 
-# %%
-anim = hv.animation(walk, SIZE.n_frames, title=f"{BODY}:")
-anim.save(nw.output_dir() / "04_walk.gif", writer="pillow", dpi=60)
-display(HTML(anim.to_jshtml()))
+show_walk(walk, "04_walk", f"{BODY} body, v = {VELOCITY} m/s")
 
 # %% [markdown]
 # ## 3. Scrub through time
@@ -123,22 +128,24 @@ nw.save(fig_ff, "04_walk_footfall")
 display(fig_ff)
 
 # %% [markdown]
-# ## 4. Amputation: the robot without its right middle leg
+# ## 4. Amputation: the robot without its left hind leg
 #
-# On the MJX body an amputated leg holds a folded stump posture and its foot contact is
-# disabled (a per-configuration `geom_margin`), so it carries exactly zero load. The remaining
-# five legs reorganise: the middle-leg influence (notebook 02) links R3 directly to R1.
+# On the MJX body an amputated leg holds a folded stump posture (pale grey) and its foot contact
+# is disabled (a per-configuration `geom_margin`), so it carries exactly zero load. With the
+# intact animal's step ranges a hexapod without a hind leg tips over its missing corner
+# whenever the ipsilateral middle leg swings (`results/mjx_amputation/`); as in insects after a
+# hind-leg loss, `tuned_mjx` moves the remaining legs' steps rearward, the ipsilateral middle
+# leg most (`walknet_jax/posture.py`).
 
 # %%
-AMPUTATED = "R2"
+AMPUTATED = "L3"
 mask = parse_mask(AMPUTATED)
 walk_amp = hv.trajectory(nw.make_params(PRESET, VELOCITY, amputated=AMPUTATED), CFG)
 ok_amp, reason_amp = hv.walk_check(walk_amp, VELOCITY)
 print(f"{BODY} body without {AMPUTATED}: {reason_amp}")
-strip_amp = hv.filmstrip(walk_amp, 4, leg_mask=mask, title=f"{BODY} body without {AMPUTATED}")
-nw.save(strip_amp, "04_amputated_filmstrip")
+show_walk(walk_amp, "04_amputated", f"{BODY} body without {AMPUTATED}", leg_mask=mask)
 fig_ff_amp = plots.footfall_diagram(
     walk_amp["swinging"], CFG.ctrl_dt, leg_mask=mask, title=f"Footfall without {AMPUTATED}"
 )
 nw.save(fig_ff_amp, "04_amputated_footfall")
-display(strip_amp, fig_ff_amp)
+display(fig_ff_amp)
