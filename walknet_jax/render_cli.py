@@ -32,7 +32,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     )
     p.add_argument("--body", default="mjx", choices=("kinematic", "mjx"), help="body model")
     p.add_argument("--velocity", type=float, default=0.3, help="commanded velocity, m/s")
-    p.add_argument("--mask", default="", help="amputated legs, e.g. L3 or L2+R3 (empty: intact)")
+    p.add_argument(
+        "--mask", default="", help="amputated legs, e.g. L3 or L2+R3 (default: none, intact)"
+    )
     p.add_argument(
         "--preset",
         default=None,

@@ -10,9 +10,9 @@
 # Usage (from the repository root):
 #     OUT=/some/dir bash sweeps/gpu/mjx_amputation.sh [--small]
 # --small runs the same code on a CPU in about a minute (tiny sizes; the numbers mean nothing).
-# The GPU machine lacks imageio: bring it with the MuJoCo wheels
-# (`bash ../shared/gpu/get-wheels.sh imageio imageio-ffmpeg`); without it the render stage
-# still writes its filmstrip PNG and says that the MP4 was skipped.
+# Needs imageio and imageio-ffmpeg for the MP4 (project dependencies; bring their wheels where
+# the machine has no index); without them the render stage still writes its filmstrip PNG and
+# says why the MP4 is missing.
 # Writes into $OUT: mjx_amputation.log (summary: acceptance numbers, continuum check, timings)
 # and mjx_amputation.tar.gz (matrix CSVs, acceptance.json, figures, continuum summary, render).
 set -uo pipefail
