@@ -1,7 +1,10 @@
 #!/usr/bin/env bash
-# GPU stage: the MJX walk matrix after amputation with and without the posture adaptation, the
-# intact MJX gait continuum (must equal results/mjx_continuum/summary.csv: the adaptation is
-# the identity for the intact body), and one EGL render of an amputee.
+# GPU stage: the MJX walk matrix after amputation with and without the posture adaptation (its
+# acceptance.json also checks that the intact runs are identical with and without it), the
+# intact MJX gait continuum with its figures and CSV (the largest difference per column to the
+# committed results/mjx_continuum/summary.csv is logged: the gait columns should agree, the
+# stability_* / frac_unstable columns change with the corrected MJX stability margin), and one
+# EGL render of an L3 amputee.
 #
 # Expected wall time on one H100: about 4 min (walk matrix 22 masks × 4 velocities × 32 postures
 # × 2 conditions = 5,632 runs × 30 s ≈ 90–120 s at the 10k sweep's 60–100 runs/s, continuum
@@ -9,7 +12,8 @@
 #
 # Usage (from the repository root):
 #     OUT=/some/dir bash sweeps/gpu/mjx_amputation.sh [--small]
-# --small runs the same code on a CPU in about a minute (tiny sizes; the numbers mean nothing).
+# --small runs the same code on a CPU (tiny sizes, the numbers mean nothing): three MJX compiles,
+# about 3 min on 2 idle cores, more on a loaded machine.
 # Needs imageio and imageio-ffmpeg for the MP4 (project dependencies; bring their wheels where
 # the machine has no index); without them the render stage still writes its filmstrip PNG and
 # says why the MP4 is missing.
@@ -23,7 +27,7 @@ rm -rf "$WORK" && mkdir -p "$WORK"
 LOG="$OUT/mjx_amputation.log"
 
 if [[ "${1:-}" == "--small" ]]; then
-    MATRIX=(--velocities 0.1,0.4 --seeds 1 --duration 0.6 --transient 0.2 --chunk 88)
+    MATRIX=(--velocities 0.1,0.4 --seeds 1 --duration 0.6 --transient 0.2 --chunk 44)
     CONT=(--velocities 0.05,0.75 --seeds 1 --duration 0.6 --transient 0.2 --chunk 2)
     RENDER=(--duration 0.4 --fps 10 --width 160 --height 120)
     export JAX_PLATFORMS=cpu MUJOCO_GL=${MUJOCO_GL:-osmesa}
