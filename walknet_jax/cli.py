@@ -1,7 +1,7 @@
 """The ``walknet`` console script (DESIGN §6.1): ``run``, ``sweep velocity``, ``sweep amputation``,
-``sweep spec``, ``bench``, ``fit``, ``scenario``, ``plot``, ``info``. The commands that simulate
-take ``--preset`` and ``--out``; long work shows a progress bar; every ``--help`` states every
-option's default (:class:`Parser`)."""
+``sweep spec``, ``bench``, ``fit``, ``scenario``, ``plot``, ``info``, ``render``. The commands
+that simulate take ``--preset`` and ``--out``; long work shows a progress bar; every ``--help``
+states every option's default (:class:`Parser`)."""
 
 from __future__ import annotations
 
@@ -366,7 +366,7 @@ def cmd_fit(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from walknet_jax import info, plot_cli
+    from walknet_jax import info, plot_cli, render_cli
 
     parser = Parser(prog="walknet", description="Walknet stick-insect walking controller in JAX")
     parser.add_argument("--version", action=info.VersionAction)
@@ -527,6 +527,7 @@ def build_parser() -> argparse.ArgumentParser:
     sc.set_defaults(func=cmd_scenario)
     info.add_parser(sub)
     plot_cli.add_parser(sub)
+    render_cli.add_parser(sub)
     return parser
 
 
