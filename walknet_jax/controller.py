@@ -75,6 +75,7 @@ def init_controller(params: Params, cfg: Config, key: jax.Array | None = None) -
         rule6=rule6.init_state(params.rule6, present),
         noise_key=jax.random.PRNGKey(0) if key is None else key,
         pep_offset=jnp.zeros(6),
+        pep_margin=jnp.full(6, -1.0),
     )
 
 
@@ -164,7 +165,7 @@ def walknet_step(
     #    and ground contact, ignored during the minimum swing time (phasic swing starter).
     shift = state.pep_shift + state.pep_offset  # rules + step-to-step jitter (pep.py)
     threshold = pep.pep_threshold(pep_x, state.aep_target, shift, direction, params.rules)
-    beyond_pep = pep.pep_sensor(foot_x, threshold, direction, cfg)
+    beyond_pep = pep.pep_sensor(foot_x, threshold, direction, cfg, state.pep_margin)
     starter = state.swinging * gates.above(mp.min_swing_time - state.time_in_state, cfg, 0.1)
     touchdown = sensors.contact * (1.0 - starter)
     # Levator reflex (seed Sect. 4.2): a contact at the front of a swinging leg is an obstacle,
@@ -191,10 +192,11 @@ def walknet_step(
     )  # fmt: skip
     new_leg_o = motivation.leg_outputs(activation)
     o_swing, o_stance, o_leg = new_leg_o[T.SWING], new_leg_o[T.STANCE], new_leg_o[T.LEG]
-    if cfg.soft:
+    if cfg.soft and not cfg.straight_through:
         swinging = gates.above(o_swing - o_stance, cfg, 0.1)
-    else:
-        swinging = (o_swing > o_stance).astype(jnp.float32) * params.leg_mask
+    else:  # hard, or hard with the sub-step event derivative (straight-through, gates.py)
+        was = leg_o[T.SWING] - leg_o[T.STANCE]
+        swinging = gates.crossing(o_swing - o_stance, was, cfg, 0.1) * params.leg_mask
     changed = jnp.abs(swinging - state.swinging) > 0.5
     time_in_state = jnp.where(changed, 0.0, state.time_in_state + dt)
     noise_key, pep_offset = state.noise_key, state.pep_offset
@@ -292,6 +294,7 @@ def walknet_step(
         rule6=r6_state,
         noise_key=noise_key,
         pep_offset=pep_offset,
+        pep_margin=pep.pep_margin(foot_x, threshold, direction),
     )
     commands = Commands(
         joint_velocities=joint_velocities,

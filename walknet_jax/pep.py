@@ -74,11 +74,28 @@ def jitter(
     return key, offset + touchdown * (fresh - offset)
 
 
+def pep_margin(foot_x: jnp.ndarray, threshold: jnp.ndarray, direction: jnp.ndarray):
+    """(6,) how far each foot is beyond its PEP threshold in the walking direction, m."""
+    return direction * (threshold - foot_x)
+
+
 def pep_sensor(
-    foot_x: jnp.ndarray, threshold: jnp.ndarray, direction: jnp.ndarray, cfg: Config
+    foot_x: jnp.ndarray,
+    threshold: jnp.ndarray,
+    direction: jnp.ndarray,
+    cfg: Config,
+    margin_prev: jnp.ndarray | None = None,
 ) -> jnp.ndarray:
-    """1 where the foot is at or behind its PEP threshold (in the walking direction), (6,)."""
-    return gates.above(direction * (threshold - foot_x), cfg, scale=0.01)
+    """1 where the foot is at or behind its PEP threshold (in the walking direction), (6,).
+
+    ``margin_prev``: last step's :func:`pep_margin`; given, the straight-through derivative
+    interpolates the crossing between the two steps (``gates.crossing``: a threshold that a
+    rule moves across the foot in one step moves the lift-off too).
+    """
+    margin = pep_margin(foot_x, threshold, direction)
+    if margin_prev is None:
+        return gates.above(margin, cfg, scale=0.01)
+    return gates.crossing(margin, margin_prev, cfg, scale=0.01, inclusive=True)
 
 
 #: The body weight the load signal is measured against, N (kinematic and MJX body alike).

@@ -343,6 +343,7 @@ class Config:
     rule6: bool | None = None
     swing_reflexes: bool | None = None
     pep_jitter: bool | None = None
+    straight_through: bool = False
 
     def __post_init__(self) -> None:
         if self.body not in ("kinematic", "mjx"):
@@ -470,6 +471,8 @@ class ControllerState(PyTreeNode):
         rule6: treading-on-tarsus reflex state.
         noise_key: (2,) uint32 PRNG key of the PEP jitter (``pep.jitter``), advanced each step.
         pep_offset: (6,) current random PEP offset of each leg, m (0 without jitter).
+        pep_margin: (6,) last step's distance of each foot beyond its PEP threshold, m (> 0:
+            beyond; the straight-through PEP sensor interpolates its crossing, ``pep.py``).
     """
 
     activation: Array
@@ -483,6 +486,7 @@ class ControllerState(PyTreeNode):
     rule6: Rule6State
     noise_key: Array
     pep_offset: Array
+    pep_margin: Array
 
 
 def as_array_tree(tree):
