@@ -41,17 +41,40 @@ Array = jax.Array
 DELAY_PAIRS = {"31": ((2, 0), (5, 3)), "32": ((2, 1), (5, 4)), "21": ((1, 0), (4, 3))}
 
 
+def _is_hard(s: Array) -> Array:
+    """() True when every value of the record is exactly 0 or 1 (a hard record)."""
+    v = jax.lax.stop_gradient(s)
+    return jnp.all((v == 0.0) | (v == 1.0))
+
+
+def _event_density(s: Array, sign: float) -> Array:
+    """(T, 6) density of the events where ``sign·Δs > 0`` (soft: ``relu(sign·Δs)``).
+
+    On a hard record (a straight-through rollout, ``fit_straight``) the derivative of ``s`` is a
+    sub-step shift of each event, which moves ``Δs`` by a dipole over the event's sample and the
+    next; both halves belong to that event, so there the density keeps ``Δs``'s derivative on
+    those two samples (an event moved earlier is one event, earlier) instead of ``relu``'s,
+    which drops the half that lands on a sample with ``Δs = 0``.
+    """
+    d = sign * jnp.diff(s, axis=0)
+    d = jnp.concatenate([jnp.zeros_like(s[:1]), d], axis=0)
+    v = jax.lax.stop_gradient(d)
+    event = v > 0.5
+    near = event | jnp.concatenate([jnp.zeros_like(event[:1]), event[:-1]], axis=0)
+    hard = jax.nn.relu(v) + jnp.where(near, d - v, 0.0)
+    return jnp.where(_is_hard(s), hard, jax.nn.relu(d))
+
+
 def onset_density(s: Array) -> Array:
     """(T, 6) soft swing-onset density ``relu(s_t − s_{t−1})`` (0 at t = 0); an onset at sample
-    i of a hard record gives a 1 at row i, as ``gait.swing_onsets``."""
-    d = jnp.diff(s, axis=0)
-    return jnp.concatenate([jnp.zeros_like(s[:1]), jax.nn.relu(d)], axis=0)
+    i of a hard record gives a 1 at row i, as ``gait.swing_onsets`` (hard records: see
+    :func:`_event_density` for its derivative)."""
+    return _event_density(s, 1.0)
 
 
 def touchdown_density(s: Array) -> Array:
     """(T, 6) soft stance-onset density ``relu(s_{t−1} − s_t)``."""
-    d = jnp.diff(s, axis=0)
-    return jnp.concatenate([jnp.zeros_like(s[:1]), jax.nn.relu(-d)], axis=0)
+    return _event_density(s, -1.0)
 
 
 def swing_fraction(s: Array) -> Array:
@@ -149,6 +172,13 @@ def _window_counts(r: Array, lo: int, hi: int, circular: bool) -> Array:
     return c[t + hi + 1] - c[t + lo]
 
 
+def _at_most_one(count: Array, hard: Array) -> Array:
+    """``min(count, 1)``; on a hard record with the derivative of ``count`` where it is 0 or 1
+    (an onset entering or leaving the window) and none where it is ≥ 2."""
+    v = jax.lax.stop_gradient(count)
+    return jnp.where(hard, jnp.where(v > 1.5, 1.0, count), jnp.minimum(count, 1.0))
+
+
 def _hits(s: Array, dt: float, sender: int, receiver: int, window, sender_event: str):
     lo = math.ceil(window[0] / dt - 1e-6)
     hi = math.floor(window[1] / dt + 1e-6)
@@ -158,9 +188,9 @@ def _hits(s: Array, dt: float, sender: int, receiver: int, window, sender_event:
     n = s.shape[0]
     t = jnp.arange(n)
     valid = ((t + lo >= 0) & (t + hi <= n - 1)).astype(s.dtype)
-    hit = jnp.minimum(_window_counts(r, lo, hi, False), 1.0)
+    hit = _at_most_one(_window_counts(r, lo, hi, False), _is_hard(s))
     p_obs = jnp.sum(ev * valid * hit) / (jnp.sum(ev * valid) + 1e-9)
-    p_shuf = jnp.mean(jnp.minimum(_window_counts(r, lo, hi, True), 1.0))
+    p_shuf = jnp.mean(_at_most_one(_window_counts(r, lo, hi, True), _is_hard(s)))
     return p_obs, p_shuf
 
 
