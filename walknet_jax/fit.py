@@ -13,14 +13,21 @@ A fit has
   steps without improving its best loss by ``min_delta``), and checkpoint / resume of long fits
   (``DIR/checkpoint.npz`` + ``checkpoint.json``, written every ``checkpoint_every`` steps).
 
-Two gradient estimators share everything else:
+Three gradient estimators share everything else:
 
-- ``grad='ad'``: reverse-mode automatic differentiation through the relaxed rollout;
+- ``grad='ad'``: reverse-mode automatic differentiation of the loss (through the relaxed
+  rollout, or the straight-through hard rollout of ``fit_straight``);
 - ``grad='es'``: antithetic Gaussian smoothing (evolution-strategies estimate of the gradient of
   the loss smoothed at scale ``es_sigma`` in ``u``), gradient-free. The relaxed
   Walknet rollout is only piecewise smooth (``relax`` lists the hard decisions left) and its
   gradients explode over windows longer than about a second, so the long-window fits of
-  ``walknet fit`` use ``'es'``; ``'ad'`` is exact on short horizons (tests).
+  ``walknet fit`` use ``'es'``; ``'ad'`` is exact on short horizons (tests);
+- ``grad='mix'``: the autodiff gradient as a control variate of the ES estimate (Suh et al.
+  2022 mix first- and zeroth-order estimates by their variance): with directional differences
+  ``d_i`` along ``ε_i`` and the autodiff gradient ``g``, ``ĝ = c·g + mean_i (d_i − c·ε_iᵀg)·ε_i``
+  where ``c`` (clipped to [0, 2]) is the least-squares fit of the ``d_i`` by ``ε_iᵀg`` — the
+  share of the zeroth-order signal the first-order gradient explains. ``ĝ`` stays an estimate
+  of the smoothed gradient however biased ``g`` is, and has the variance of the residual only.
 
 The fully gradient-free baseline is CMA-ES (``fit_cma``), on the same bounded coordinates;
 ``fit_compare`` compares the three on one loss (loss vs wall time).
@@ -130,6 +137,8 @@ class FitConfig:
         min_delta: improvement of the best loss that counts.
         checkpoint_every: steps between checkpoints (when a checkpoint directory is given).
         seed: PRNG seed of the ES perturbations.
+        wall_budget: stop after the step that reaches this much wall time, s, counted from the
+            end of the first step (which compiles); None: no limit.
     """
 
     steps: int = 100
@@ -144,6 +153,7 @@ class FitConfig:
     min_delta: float = 1e-5
     checkpoint_every: int = 10
     seed: int = 0
+    wall_budget: float | None = None
 
 
 @dataclasses.dataclass
@@ -172,6 +182,37 @@ class FitResult:
         return self.best_theta[self.best_start]
 
 
+def antithetic(loss_u, u, key, sigma, pairs: int, center: bool = True):
+    """Antithetic evaluations of ``loss_u`` around ``u`` (P,): ``ε ~ N(0, I)`` (pairs, P).
+
+    Returns:
+        (``loss_u(u)`` if ``center`` else the first perturbed value, ε, the differences
+        ``L(u + σε_i) − L(u − σε_i)`` (pairs,), non-finite ones set to 0), one vmapped batch.
+    """
+    eps = jax.random.normal(key, (pairs, u.shape[0]))
+    pts = jnp.concatenate(([u[None]] if center else []) + [u + sigma * eps, u - sigma * eps])
+    vals = jax.vmap(loss_u)(pts)
+    c = int(center)
+    diff = vals[c : c + pairs] - vals[c + pairs :]
+    return vals[0], eps, jnp.where(jnp.isfinite(diff), diff, 0.0)
+
+
+def mixed_gradient(loss_u, u, key, sigma, pairs: int):
+    """``grad='mix'`` (module doc): the autodiff gradient as a control variate of the ES estimate.
+
+    Returns:
+        (loss at ``u``, (P,) gradient estimate).
+    """
+    val, g1 = jax.value_and_grad(loss_u)(u)
+    g1 = jnp.where(jnp.isfinite(g1), g1, 0.0)
+    _, eps, diff = antithetic(loss_u, u, key, sigma, pairs, center=False)
+    diff = diff / (2 * sigma)  # directional derivatives d_i
+    pred = eps @ g1
+    c = jnp.clip(jnp.sum(diff * pred) / (jnp.sum(pred**2) + 1e-30), 0.0, 2.0)
+    g = c * g1 + jnp.mean((diff - c * pred)[:, None] * eps, axis=0)
+    return val, jnp.where(jnp.isfinite(g), g, 0.0)
+
+
 def _make_step(loss_fn, specs, cfg: FitConfig, opt):
     loss_u = lambda u: loss_fn(to_physical(specs, u))
 
@@ -183,15 +224,15 @@ def _make_step(loss_fn, specs, cfg: FitConfig, opt):
     elif cfg.grad == "es":
 
         def value_grad(u, key, sigma):
-            eps = jax.random.normal(key, (cfg.es_pairs, u.shape[0]))
-            pts = jnp.concatenate([u[None], u + sigma * eps, u - sigma * eps])
-            vals = jax.vmap(loss_u)(pts)
-            diff = vals[1 : 1 + cfg.es_pairs] - vals[1 + cfg.es_pairs :]
-            diff = jnp.where(jnp.isfinite(diff), diff, 0.0)
+            val, eps, diff = antithetic(loss_u, u, key, sigma, cfg.es_pairs)
             g = jnp.mean(diff[:, None] * eps, axis=0) / (2 * sigma)
-            return vals[0], jnp.where(jnp.isfinite(g), g, 0.0)
+            return val, jnp.where(jnp.isfinite(g), g, 0.0)
+    elif cfg.grad == "mix":
+
+        def value_grad(u, key, sigma):
+            return mixed_gradient(loss_u, u, key, sigma, cfg.es_pairs)
     else:
-        raise ValueError(f"FitConfig.grad must be 'ad' or 'es', got {cfg.grad!r}")
+        raise ValueError(f"FitConfig.grad must be 'ad', 'es' or 'mix', got {cfg.grad!r}")
 
     def one(u, state, key, active, sigma):
         val, g = value_grad(u, key, sigma)
@@ -290,7 +331,7 @@ def fit(
     key = jax.random.key(cfg.seed)
     start = time.perf_counter()
     offset = walls[-1] if walls else 0.0
-    step = step0
+    step, first_done = step0, None
     for step in range(step0, cfg.steps):
         active = since < cfg.patience
         if not active.any():
@@ -311,6 +352,10 @@ def fit(
             progress(step, vals)
         if path is not None and (step + 1) % cfg.checkpoint_every == 0:
             checkpoint(step + 1)
+        first_done = first_done or time.perf_counter()
+        if cfg.wall_budget is not None and time.perf_counter() - first_done >= cfg.wall_budget:
+            step += 1
+            break
     else:
         step = cfg.steps
     steps_run = min(cfg.steps, step)

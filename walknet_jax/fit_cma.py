@@ -34,6 +34,8 @@ class CMAConfig:
         sigma0: initial step size in unconstrained units.
         seed: NumPy seed of the samples.
         tol_sigma: stop when the step size falls below this.
+        wall_budget: stop after the generation that reaches this much wall time, s, counted from
+            the end of the first generation (which compiles); None: no limit.
     """
 
     generations: int = 40
@@ -41,6 +43,7 @@ class CMAConfig:
     sigma0: float = 0.5
     seed: int = 0
     tol_sigma: float = 1e-4
+    wall_budget: float | None = None
 
 
 @dataclasses.dataclass
@@ -143,6 +146,8 @@ def cmaes(
         if progress is not None:
             progress(g, best)
         if sigma < cfg.tol_sigma:
+            break
+        if cfg.wall_budget is not None and walls[-1] - walls[0] >= cfg.wall_budget:
             break
     return CMAResult(
         theta=np.asarray(to_phys(jnp.asarray(best_u, jnp.float32)), float),
