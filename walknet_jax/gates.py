@@ -38,7 +38,11 @@ def above(x: jnp.ndarray, cfg: Config, scale: float = 1.0) -> jnp.ndarray:
 
 
 def crossing(
-    x: jnp.ndarray, x_prev: jnp.ndarray, cfg: Config, scale: float = 1.0, inclusive: bool = False
+    x: jnp.ndarray,
+    x_prev: jnp.ndarray,
+    cfg: Config,
+    scale: float = 1.0,
+    inclusive: bool = False,
 ) -> jnp.ndarray:
     """``1[x > 0]`` (``1[x ≥ 0]`` if ``inclusive``) of a signal sampled every step (``x_prev``:
     its last sample).
