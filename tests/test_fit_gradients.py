@@ -81,11 +81,13 @@ def test_jitter_drawn_per_touchdown_and_reparameterised(tuned):
 
 
 def _liftoff_rollout(p):
-    """Rollout of isolated legs with a 1 cm jitter: θ (6,) shifts each leg's PEP, m; observes
-    each leg's mean foot x at lift-off over a 6 s window after 1 s."""
+    """Rollout of isolated legs with a 1 cm jitter and a constant body speed: θ (6,) shifts each
+    leg's PEP, m; observes each leg's mean foot x at lift-off over a 6 s window after 1 s (the
+    first stances, which carry no jitter, end in the warm-up)."""
     from walknet_jax import grad_estimators as ge
 
     p = _isolated(p, 0.01)
+    p = p.replace(stance=p.stance.replace(leg_speed_coupling=jnp.float32(0.0)))
 
     def observe(sw_and_x):
         sw, fx = sw_and_x
@@ -113,8 +115,9 @@ def liftoff_estimates(tuned):
 
 
 def test_smoothed_gradient_unbiased_known_answer(liftoff_estimates):
-    """A leg lifts off where its foot meets its threshold PEP + σz: the expected lift-off x of
-    each (uncoupled) leg moves one for one with its own PEP and not with the others', so
+    """A leg lifts off where its foot meets its threshold PEP + σz (plus the distance the body
+    moves, at constant speed, while the swing unit wins): the expected lift-off x of each
+    uncoupled leg moves one for one with its own PEP and not with the others', so
     d E[lift-off x] / d PEP = I. Central differences and the ES estimate of the smoothed
     statistic both find it: every entry within 4 standard errors of I over 64 seeds."""
     for est in liftoff_estimates:
@@ -178,3 +181,14 @@ def test_wall_budget_stops_fit_and_cma():
     rugged = lambda th: jnp.sum(jnp.sin(3e3 * th))  # never converges: only the budget stops it
     r = fit_cma.cmaes(rugged, specs, [0.0, 0.0, 0.0], fit_cma.CMAConfig(10_000, wall_budget=0.5))
     assert len(r.history) < 10_000 and r.history_wall_s[-1] - r.history_wall_s[0] >= 0.5
+
+
+def test_straight_fly_loss_is_the_hard_loss():
+    """The fly race differentiates today's hard fly loss itself: same value at the preset."""
+    from walknet_jax import fit_race, fit_targets
+
+    problem = fit_targets.fly_problem()
+    theta = jnp.asarray(problem.init, jnp.float32)
+    args = (problem.base, problem.specs, problem.targets, fit_targets.FLY_SCALES)
+    hard = float(jax.jit(problem.hard_loss)(theta))
+    assert float(jax.jit(fit_race.fly_straight_loss(*args))(theta)) == pytest.approx(hard, rel=1e-6)

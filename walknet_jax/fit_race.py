@@ -44,15 +44,16 @@ ADAM = {"lr": 0.1, "lr_final": 0.02, "clip": 1.0, "es_sigma": 0.15, "es_sigma_fi
 
 
 def fly_straight_loss(base, specs, targets, scales, key: int = 0, duration=20.0, transient=5.0,
-                      tau: float = 0.7, horizon: float | None = None):  # fmt: skip
+                      tau: float = 0.7, horizon: float | None = 0.5, remat: bool = False):  # fmt: skip
     """``fit_targets.hard_loss`` computed by a straight-through rollout: the same value (the
-    hard controller, ``Config(duration)``, statistics after ``transient``), differentiable."""
+    hard controller, ``Config(duration)``, statistics after ``transient``), differentiable
+    (truncated every ``horizon`` s: the whole window's derivative explodes, results/fit/gradients)."""
     cfg = fit_straight.straight_config(tau)
 
     def loss(theta):
         params = apply_specs(base, specs, theta)
         rec = fit_straight.simulate(params, cfg, jax.random.key(key), transient,
-                                    duration - transient, horizon)  # fmt: skip
+                                    duration - transient, horizon, remat)  # fmt: skip
         return fit_targets.stat_loss(gait_soft.soft_summary(rec.swinging, cfg.ctrl_dt), targets,
                                      scales)  # fmt: skip
 
@@ -80,8 +81,13 @@ def make_problem(name: str, small: bool = False, sampling: fit_edges.Sampling | 
     (``sampling``: the edge problem's seeds and window; default ``fit_edges.Sampling()``)."""
     if name == "fly":
         problem = fit_targets.fly_problem()
+        if small:  # the same code on 8 s rollouts
+            hard = fit_targets.hard_loss(problem.base, problem.specs, problem.targets,
+                                         fit_targets.FLY_SCALES, duration=8.0, transient=3.0)  # fmt: skip
+            problem = dataclasses.replace(problem, hard_loss=hard)
+        duration, transient = (8.0, 3.0) if small else (20.0, 5.0)
         loss = fly_straight_loss(problem.base, problem.specs, problem.targets,
-                                 fit_targets.FLY_SCALES)  # fmt: skip
+                                 fit_targets.FLY_SCALES, 0, duration, transient, remat=True)  # fmt: skip
         return problem, loss, fly_validation(problem, 4 if small else 16)
     if name == "edges":
         if sampling is None:
@@ -113,9 +119,16 @@ def _cma(loss, specs, start, budget: float, seed: int) -> dict:
 
 
 def race(
-    name: str, budget: float, methods=METHODS, seed: int = 0, small: bool = False, sampling=None
+    name: str,
+    budget: float,
+    methods=METHODS,
+    seed: int = 0,
+    small: bool = False,
+    sampling=None,
+    on_method=None,
 ) -> dict:
-    """Run every method on problem ``name`` for ``budget`` s each (after its first iteration)."""
+    """Run every method on problem ``name`` for ``budget`` s each (after its first iteration);
+    ``on_method(partial result)`` is called after each method (to save as it goes)."""
     problem, grad_loss, validation = make_problem(name, small, sampling)
     lo, hi = (np.array([getattr(s, b) for s in problem.specs]) for b in ("lo", "hi"))
     start = np.clip(problem.init, lo + 1e-3 * (hi - lo), hi - 1e-3 * (hi - lo))
@@ -146,6 +159,8 @@ def race(
         out["curves"][method] = c
         print(f"  best {c['loss'][-1]:.4g} in {c['iterations']} iterations, "
               f"validation {c['validation_loss']:.4g}", flush=True)  # fmt: skip
+        if on_method is not None:
+            on_method(out)
     if problem.truth is not None:
         truth = jnp.asarray(np.asarray(problem.truth)[None], jnp.float32)
         out["truth_loss"] = float(check(truth)[0])
@@ -202,10 +217,14 @@ def plot(doc: dict, path: Path) -> None:
     for a, name in zip(ax[0], names):
         pr = doc["problems"][name]
         for method, c in pr["curves"].items():
-            a.semilogy(c["wall_s"], c["loss"], label=f"{method} (val {c['validation_loss']:.3g})")
+            wall = np.asarray(c["wall_s"]) - c["wall_s"][0]
+            label = (
+                f"{method} (first iteration {c['wall_s'][0]:.0f} s; val {c['validation_loss']:.3g})"
+            )
+            a.semilogy(wall, c["loss"], label=label)
         if "truth_loss" in pr:
             a.axhline(pr["truth_loss"], color="k", ls=":", lw=1, label="loss at the truth")
-        a.set(xlabel="wall time (s, compile in the first point)", ylabel="best hard loss so far",
+        a.set(xlabel="wall time after the first (compiling) iteration, s", ylabel="best hard loss so far",
               title=f"{name}: {len(pr['params'])} parameters")  # fmt: skip
         a.grid(alpha=0.3, which="both")
         a.legend(fontsize=8)
@@ -227,7 +246,11 @@ def main(argv=None) -> int:
     ap.add_argument("--edge-duration", type=float, default=15.0, help="s per edge-loss run")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--small", action="store_true", help="tiny sizes (a smoke test of the race)")
+    ap.add_argument("--summary", default=None, help="print the table of a race JSON and exit")
     a = ap.parse_args(argv)
+    if a.summary:
+        print(summary(json.loads(Path(a.summary).read_text())))
+        return 0
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     label = a.label or jax.default_backend()
@@ -239,12 +262,49 @@ def main(argv=None) -> int:
     if not a.small:
         sampling = fit_edges.Sampling(n_seeds=a.edge_seeds, duration=a.edge_duration)
         doc["edge_sampling"] = dataclasses.asdict(sampling)
+    path = out / f"race_{label}.json"
     for name in a.problems.split(","):
         budget = a.budget_fly if name == "fly" else a.budget_edges
-        doc["problems"][name] = race(name, budget, methods, a.seed, a.small, sampling)
-        (out / f"race_{label}.json").write_text(json.dumps(_jsonable(doc), indent=1))
+
+        def save(partial, name=name):
+            doc["problems"][name] = partial
+            path.write_text(json.dumps(_jsonable(doc), indent=1))
+
+        save(race(name, budget, methods, a.seed, a.small, sampling, save))
     plot(doc, out / f"race_{label}.png")
+    print(summary(json.loads(path.read_text())))
     return 0
+
+
+def time_to(curve: dict, level: float) -> float | None:
+    """Wall time (s) after the first iteration at which a curve's best loss first reaches
+    ``level`` (None: never)."""
+    hit = np.flatnonzero(np.asarray(curve["loss"]) <= level)
+    wall = np.asarray(curve["wall_s"])
+    return float(wall[hit[0]] - wall[0]) if hit.size else None
+
+
+def summary(doc: dict) -> str:
+    """A Markdown table per problem: best loss, iterations, first-iteration time, validation, and
+    the time after its first iteration each method needs to reach the loss every method reached
+    and CMA-ES's final loss."""
+    lines = [f"device: {doc['device']}, {doc['date']}"]
+    for name, pr in doc["problems"].items():
+        curves = pr["curves"]
+        common = max(c["loss"][-1] for c in curves.values())
+        cma = curves.get("cma", {}).get("loss", [np.nan])[-1]
+        truth = f", loss at the truth {pr['truth_loss']:.4g}" if "truth_loss" in pr else ""
+        head = (f"| method | best hard loss | iterations | first iteration s | validation loss"
+                f" | s to {common:.4g} | s to CMA-ES's {cma:.4g} |")  # fmt: skip
+        lines += [f"\n{name}: start loss {pr['start_loss']:.4g}{truth}", head, "|---" * 7 + "|"]
+        for m, c in curves.items():
+            a, b = time_to(c, common), time_to(c, cma)
+            lines.append(
+                f"| {m} | {c['loss'][-1]:.4g} | {c['iterations']} | {c['first_iteration_s']:.1f} "
+                f"| {c['validation_loss']:.4g} | {'—' if a is None else f'{a:.1f}'} "
+                f"| {'—' if b is None else f'{b:.1f}'} |"
+            )
+    return "\n".join(lines)
 
 
 if __name__ == "__main__":

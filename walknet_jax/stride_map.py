@@ -76,8 +76,9 @@ def implicit_period(params_of, theta, cfg: Config, key, warmup: float = 30.0) ->
 
     Returns:
         dict: ``period_s``, ``interval_sd_s``, ``dperiod_dtheta`` (P,), ``multipliers`` (moduli of
-        the stride Jacobian's eigenvalues, descending), ``steps`` (N), ``residual`` (relative
-        size of ``Φ_N(x*) − x*``).
+        the stride Jacobian's eigenvalues, descending, over the ``dimension`` state components
+        that feed back and change), ``steps`` (N), ``residual`` (relative size of
+        ``Φ_N(x*) − x*``: 0 on an orbit that closes in N steps).
     """
     theta = jnp.asarray(theta, jnp.float32)
     params = params_of(theta)
@@ -96,7 +97,12 @@ def implicit_period(params_of, theta, cfg: Config, key, warmup: float = 30.0) ->
     end = flow(x0, theta, n)
     f_end = (flow(x0, theta, n + 1) - end) / cfg.ctrl_dt
     f_start = (flow(x0, theta, 1) - x0) / cfg.ctrl_dt
-    J = np.asarray(jac_x)[np.ix_(keep, keep)]
+    full = np.asarray(jac_x)
+    moving = np.abs(full - np.eye(full.shape[0])).sum(0) + np.abs(full - np.eye(full.shape[0])).sum(
+        1
+    )
+    keep = keep[moving[keep] > 0]  # components the stride leaves exactly unchanged drop out
+    J = full[np.ix_(keep, keep)]
     B = np.asarray(jac_t)[keep]
     d = keep.size
     A = np.zeros((d + 1, d + 1))
@@ -114,6 +120,7 @@ def implicit_period(params_of, theta, cfg: Config, key, warmup: float = 30.0) ->
         "dperiod_dtheta": sol[d].tolist(),
         "multipliers": mult[:8].tolist(),
         "steps": n,
+        "dimension": int(keep.size),
         "residual": float(residual),
     }
 
