@@ -416,9 +416,10 @@ def build_parser() -> argparse.ArgumentParser:
     fit.add_argument(
         "--grad",
         default=None,
-        choices=("es", "ad"),
-        help="gradient: 'es' smoothed estimate or 'ad' autodiff (short horizons only); default: "
-        "'ad' for synthetic (0.6 s windows), 'es' for fly and stick",
+        choices=("es", "ad", "mix"),
+        help="gradient: 'es' smoothed estimate, 'ad' autodiff (short horizons only) or 'mix' "
+        "(autodiff as a control variate of 'es', docs/fitting.md); default: 'ad' for synthetic "
+        "(0.6 s windows), 'es' for fly and stick",
     )
     fit.add_argument("--seed", type=int, default=0, help="seed of starts and ES perturbations")
     fit.add_argument(

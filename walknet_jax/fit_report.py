@@ -216,9 +216,9 @@ def run(
 
     Targets with ``problem.hard_loss`` (fly, stick) get a second, hard-controller stage
     (:func:`hard_stage`, ``hard_generations`` CMA-ES generations of ``hard_popsize`` per
-    start, ``hard_random`` extra random starts; ``hard_generations=0``: none). ``grad``: ``'es'``
-    or ``'ad'``; None: the problem's own settings (``problem.settings``: Adam + autodiff for
-    synthetic), else ``'es'``. ``problem_options`` go to ``fit_targets.get_problem`` (stick:
+    start, ``hard_random`` extra random starts; ``hard_generations=0``: none). ``grad``:
+    ``'es'``, ``'mix'`` or ``'ad'``; None: the problem's own settings (``problem.settings``:
+    Adam + autodiff for synthetic), else ``'es'``. ``problem_options`` go to ``fit_targets.get_problem`` (stick:
     ``n_seeds``, ``hard_duration``).
     """
     out = Path(out)
