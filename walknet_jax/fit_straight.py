@@ -143,7 +143,8 @@ def run(
     """Scan ``n_steps`` straight-through steps.
 
     Args:
-        params, cfg: as ``straight_step``.
+        params: one hexapod's parameters.
+        cfg: a straight-through Config (:func:`straight_config`).
         carry: start.
         n_steps: control steps; with ``horizon`` a multiple of it.
         horizon: truncation length in control steps (None: the whole window).

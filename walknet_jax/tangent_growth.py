@@ -105,10 +105,14 @@ def tangent_norms(
     after a ``warmup`` cut from the gradient (pure JAX): how a derivative through ``t`` s grows.
 
     Args:
-        kind, tau: ``'relaxed'`` or ``'straight'`` loop and its temperature.
-        params_of: ``θ -> Params``; theta, direction: (P,) point and tangent.
+        kind: ``'relaxed'`` or ``'straight'`` loop.
+        tau: its temperature.
+        params_of: ``θ -> Params``.
+        theta: (P,) point.
+        direction: (P,) tangent in θ.
         key: seed (jitter and noise table).
-        warmup, span: s.
+        warmup: s cut from the gradient before the span.
+        span: s followed.
     """
     step, carry0, cfg = _loop(kind, tau, params_of(theta), key)
     n_warm, n = round(warmup / cfg.ctrl_dt), round(span / cfg.ctrl_dt)
