@@ -84,6 +84,7 @@ def init_controller(params: Params, cfg: Config, key: jax.Array | None = None) -
         noise_key=jax.random.PRNGKey(0) if key is None else key,
         pep_offset=jnp.zeros(6),
         starter=jnp.zeros(6, jnp.int32),
+        pep_margin=jnp.full(6, -1.0),
     )
 
 
@@ -208,7 +209,7 @@ def walknet_step(
     #    swing lasts at least that many steps (clock.py).
     shift = state.pep_shift + state.pep_offset  # rules + step-to-step jitter (pep.py)
     threshold = pep.pep_threshold(pep_x, state.aep_target, shift, direction, params.rules)
-    beyond_pep = pep.pep_sensor(foot_x, threshold, direction, cfg)
+    beyond_pep = pep.pep_sensor(foot_x, threshold, direction, cfg, state.pep_margin)
     touchdown = sensors.contact * (1.0 - early_swing(state.swinging, state.time_in_state, mp, cfg))
     # Levator reflex (seed Sect. 4.2): a contact at the front of a swinging leg is an obstacle,
     # not ground, and does not end the swing (swing_reflexes.py; off in the presets).
@@ -240,10 +241,11 @@ def walknet_step(
         activation, starter = primitives.starter(activation, starter, mp.starter_window, cfg)
     new_leg_o = motivation.leg_outputs(activation)
     o_swing, o_stance, o_leg = new_leg_o[T.SWING], new_leg_o[T.STANCE], new_leg_o[T.LEG]
-    if cfg.soft:
+    if cfg.soft and not cfg.straight_through:
         swinging = gates.above(o_swing - o_stance, cfg, 0.1)
-    else:
-        swinging = (o_swing > o_stance).astype(jnp.float32) * params.leg_mask
+    else:  # hard, or hard with the sub-step event derivative (straight-through, gates.py)
+        was = leg_o[T.SWING] - leg_o[T.STANCE]
+        swinging = gates.crossing(o_swing - o_stance, was, cfg, 0.1) * params.leg_mask
     changed = jnp.abs(swinging - state.swinging) > 0.5
     time_in_state = jnp.where(changed, 0, state.time_in_state + 1)  # steps (clock.py)
     noise_key, pep_offset = state.noise_key, state.pep_offset
@@ -346,6 +348,7 @@ def walknet_step(
         noise_key=noise_key,
         pep_offset=pep_offset,
         starter=starter,
+        pep_margin=pep.pep_margin(foot_x, threshold, direction),
     )
     commands = Commands(
         joint_velocities=joint_velocities,

@@ -65,9 +65,10 @@ class WindowRecord(PyTreeNode):
     diverged: jax.Array
 
 
-def init_carry(params: Params, cfg: Config) -> RelaxedCarry:
-    """Initial carry: every leg in stance at its start posture (``Params.start_phase``)."""
-    ctrl = controller.init_controller(params, cfg)
+def init_carry(params: Params, cfg: Config, key=None) -> RelaxedCarry:
+    """Initial carry: every leg in stance at its start posture (``Params.start_phase``);
+    ``key``: the controller's (2,) uint32 noise key (default ``PRNGKey(0)``)."""
+    ctrl = controller.init_controller(params, cfg, key)
     timer = ctrl.time_in_state.astype(jnp.float32)  # a continuous count of control steps
     ctrl = ctrl.replace(time_in_state=timer)
     return RelaxedCarry(ctrl=ctrl, body=kinematic.init(params, cfg), timer=timer)

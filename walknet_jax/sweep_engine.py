@@ -47,7 +47,14 @@ import zarr
 from tqdm.auto import tqdm
 
 from walknet_jax import (
-    gait, host_devices, io, legs, sweep_processes, sweep_program, sweep_records, sweep_writer,
+    gait,
+    host_devices,
+    io,
+    legs,
+    sweep_processes,
+    sweep_program,
+    sweep_records,
+    sweep_writer,
 )  # fmt: skip
 from walknet_jax.struct import set_path
 from walknet_jax.sweep_spec import SweepSpec

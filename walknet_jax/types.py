@@ -403,6 +403,7 @@ class Config:
     swing_reflexes: bool | None = None
     pep_jitter: bool | None = None
     primitive_units: bool | None = None
+    straight_through: bool = False
 
     def __post_init__(self) -> None:
         if self.body not in ("kinematic", "mjx"):
@@ -534,6 +535,8 @@ class ControllerState(PyTreeNode):
         pep_offset: (6,) current random PEP offset of each leg, m (0 without jitter).
         starter: (6,) int32 consecutive steps each swing-starter unit's input has been above
             its threshold (``primitives.starter``; 0 while compiled out).
+        pep_margin: (6,) last step's distance of each foot beyond its PEP threshold, m (> 0:
+            beyond; the straight-through PEP sensor interpolates its crossing, ``pep.py``).
     """
 
     activation: Array
@@ -548,6 +551,7 @@ class ControllerState(PyTreeNode):
     noise_key: Array
     pep_offset: Array
     starter: Array
+    pep_margin: Array
 
 
 def as_array_tree(tree):
