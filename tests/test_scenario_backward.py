@@ -5,7 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from walknet_jax import controller, legs, presets, rules
+from walknet_jax import controller, coordination, legs, presets, rules
 from walknet_jax import types as T
 from walknet_jax.legs import leg_index as I
 from walknet_jax.scenarios import backward
@@ -42,7 +42,7 @@ def test_backward_rules_mirror_front_and_hind():
 def test_backward_unit_drives_mirrored_channels():
     params = presets.get_preset("tuned", velocity=-0.2)
     ones, zeros = jnp.ones(6), jnp.zeros(6)
-    drive = np.asarray(controller.channel_inputs(0.0, 1.0, ones, zeros, ones, params))
+    drive = np.asarray(coordination.channel_inputs(0.0, 1.0, ones, zeros, ones, params))
     bw_masks = np.asarray(rules.edge_masks(rules.backward_rules(params.rules)))
     # Only the backward edges, fully driven; the middle-leg channel stays shut (intact legs).
     middle = T.RULE_NAMES.index("middle_leg")

@@ -142,11 +142,13 @@ def test_records_are_bit_identical_to_the_reference(case, reference):
 
 
 def test_reference_exercises_swings_in_every_case(reference):
-    # A reference of legs that never swing would pin nothing of the step's logic.
+    # A reference of legs that never swing would pin nothing of the step's logic: every run
+    # steps, and nearly every leg (hector2021 at 0.04 m/s: one leg of one run waits > 3 s).
     for case in CASES:
         sw = reference[f"{case}/swinging"].astype(np.float32)
         assert sw.shape == (8, round(DURATION / 0.01) // STRIDE, 6)
-        assert np.all(sw.max(axis=1) > 0.5), case
+        assert np.all(sw.max(axis=(1, 2)) > 0.5), case
+        assert np.mean(sw.max(axis=1) > 0.5) >= 0.95, case
 
 
 if __name__ == "__main__":

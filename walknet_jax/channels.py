@@ -168,7 +168,7 @@ def init_channels(rules: T.RuleParams, direction, edges: tuple) -> jnp.ndarray:
 
 
 def channel_inputs(o_forward, o_backward, o_leg, o_target_fw, o_target_bw, tables, edges):
-    """(E,) inputs of the edges' channel units: ``controller.channel_inputs`` at the edges.
+    """(E,) inputs of the edges' channel units: ``coordination.channel_inputs`` at the edges.
 
     Args:
         o_forward: () forward unit output (``o_backward``: the backward unit's).

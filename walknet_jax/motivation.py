@@ -27,6 +27,7 @@ Hector net: behindPEP ±6.75 against gc 2.25).
 from __future__ import annotations
 
 import functools
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -279,6 +280,28 @@ def leg_outputs(activation: jnp.ndarray) -> jnp.ndarray:
     """(K, 6) outputs of the per-leg units, one row per kind of ``types.LEG_UNIT_KINDS``
     (K = 10, or 5 with the primitive units compiled out: leg, swing, stance, target_fw/bw)."""
     return outputs(activation[T.N_GLOBAL_UNITS :]).reshape(-1, 6)
+
+
+class Units(NamedTuple):
+    """The motivation units' outputs at one step, as the controller reads them (one hexapod).
+
+    Attributes:
+        o: (n,) outputs of all units, 0..1 (``outputs``; global units at ``types.WALK`` …).
+        leg: (K, 6) outputs of the per-leg units (``leg_outputs``; rows ``types.SWING`` …).
+        direction: () walking direction, +1 where the forward unit's output is at least the
+            backward unit's, else −1 (seed Sect. 3.3: the fw/bw units select the direction).
+    """
+
+    o: jnp.ndarray
+    leg: jnp.ndarray
+    direction: jnp.ndarray
+
+
+def read_units(activation: jnp.ndarray) -> Units:
+    """``Units`` of the (n,) unit activations ``activation``."""
+    o = outputs(activation)
+    direction = jnp.where(o[T.FORWARD] >= o[T.BACKWARD], 1.0, -1.0)
+    return Units(o=o, leg=leg_outputs(activation), direction=direction)
 
 
 def initial_activation(standing: bool = False, backward: bool = False, n: int = T.N_UNITS):
