@@ -244,22 +244,89 @@ def _make_step(loss_fn, specs, cfg: FitConfig, opt):
     return jax.jit(jax.vmap(one, in_axes=(0, 0, 0, 0, None)))
 
 
-def _save(path: Path, u, state, best_u, best_loss, since, history, walls, step, meta):
-    leaves = jax.tree_util.tree_leaves(state)
+@dataclasses.dataclass
+class _Loop:
+    """State of the optimiser loop over S starts (host arrays; what a checkpoint holds).
+
+    Attributes:
+        u: (S, P) unconstrained values.
+        state: optax state of every start (leaves with a leading S axis).
+        best_u: (S, P) unconstrained values of each start's best loss.
+        best_loss: (S,) best loss of each start.
+        since: (S,) steps since each start last improved (it stops at ``patience``).
+        history: per step, (S,) losses (NaN for stopped starts).
+        walls: per step, wall time since the first step, s (continued over resumes).
+        step: steps done before this call (those of a resumed checkpoint).
+    """
+
+    u: np.ndarray
+    state: object
+    best_u: np.ndarray
+    best_loss: np.ndarray
+    since: np.ndarray
+    history: list
+    walls: list
+    step: int = 0
+
+
+def _save(path: Path, loop: _Loop, step: int, meta: dict) -> None:
+    """Write ``loop`` after ``step`` steps as ``checkpoint.npz`` + ``checkpoint.json``."""
+    leaves = jax.tree_util.tree_leaves(loop.state)
     arrays = {f"opt_{i}": np.asarray(x) for i, x in enumerate(leaves)}
     tmp = path / "checkpoint.tmp.npz"
     np.savez(
         tmp,
-        u=u,
-        best_u=best_u,
-        best_loss=best_loss,
-        since=since,
-        history=history,
-        walls=walls,
+        u=loop.u,
+        best_u=loop.best_u,
+        best_loss=loop.best_loss,
+        since=loop.since,
+        history=np.asarray(loop.history),
+        walls=np.asarray(loop.walls),
         **arrays,
     )
     tmp.replace(path / "checkpoint.npz")
     (path / "checkpoint.json").write_text(json.dumps(meta | {"step": step}, indent=1))
+
+
+def _resume(path: Path, meta: dict, loop: _Loop) -> _Loop:
+    """``loop`` continued from ``path``'s checkpoint if it has the same ``meta`` (specs,
+    starts, settings), else ``loop`` unchanged."""
+    if not (path / "checkpoint.json").exists():
+        return loop
+    old = json.loads((path / "checkpoint.json").read_text())
+    if {k: old[k] for k in meta} != json.loads(json.dumps(meta)):
+        return loop
+    z = np.load(path / "checkpoint.npz")
+    treedef = jax.tree_util.tree_structure(loop.state)
+    state = jax.tree_util.tree_unflatten(
+        treedef, [jnp.asarray(z[f"opt_{i}"]) for i in range(treedef.num_leaves)]
+    )
+    return _Loop(
+        u=z["u"],
+        state=state,
+        best_u=z["best_u"],
+        best_loss=z["best_loss"],
+        since=z["since"],
+        history=list(z["history"]),
+        walls=list(z["walls"]),
+        step=int(old["step"]),
+    )
+
+
+def _record(loop: _Loop, u_new, state, vals, active: np.ndarray, min_delta: float) -> np.ndarray:
+    """Take one step's result into ``loop``: best values, patience counters, history.
+
+    ``vals`` (S,) are the losses at ``loop.u`` (before the step); non-finite ones count as
+    +inf. Returns them so.
+    """
+    vals = np.where(np.isfinite(np.asarray(vals)), np.asarray(vals), np.inf)
+    better = active & (vals < loop.best_loss - min_delta)
+    loop.best_u = np.where(better[:, None], np.asarray(loop.u), loop.best_u)  # vals belong to u
+    loop.best_loss = np.where(better, vals, loop.best_loss)
+    loop.since = np.where(better, 0, loop.since + active)
+    loop.u, loop.state = np.asarray(u_new), state
+    loop.history.append(np.where(active, vals, np.nan))
+    return vals
 
 
 def fit(
@@ -289,9 +356,7 @@ def fit(
     n = u.shape[0]
     schedule = optax.cosine_decay_schedule(cfg.lr, max(cfg.steps, 1), cfg.lr_final / cfg.lr)
     opt = optax.chain(optax.clip_by_global_norm(cfg.clip), optax.adam(schedule))
-    state = jax.vmap(opt.init)(u)
-    best_u, best_loss = u, np.full(n, np.inf)
-    since, history, walls, step0 = np.zeros(n, int), [], [], 0
+    loop = _Loop(u, jax.vmap(opt.init)(u), u, np.full(n, np.inf), np.zeros(n, int), [], [])
     meta = {
         "specs": [s.to_dict() for s in specs],
         "init": np.asarray(init_theta).tolist(),
@@ -300,58 +365,26 @@ def fit(
     path = Path(checkpoint_dir) if checkpoint_dir is not None else None
     if path is not None:
         path.mkdir(parents=True, exist_ok=True)
-        if (path / "checkpoint.json").exists():
-            old = json.loads((path / "checkpoint.json").read_text())
-            if {k: old[k] for k in meta} == json.loads(json.dumps(meta)):
-                z = np.load(path / "checkpoint.npz")
-                u, best_u, best_loss, since = z["u"], z["best_u"], z["best_loss"], z["since"]
-                history, walls = list(z["history"]), list(z["walls"])
-                treedef = jax.tree_util.tree_structure(state)
-                n_leaves = treedef.num_leaves
-                state = jax.tree_util.tree_unflatten(
-                    treedef, [jnp.asarray(z[f"opt_{i}"]) for i in range(n_leaves)]
-                )
-                step0 = int(old["step"])
+        loop = _resume(path, meta, loop)
     step_fn = _make_step(loss_fn, specs, cfg, opt)
-
-    def checkpoint(steps_done: int) -> None:  # the loop's current state, after steps_done steps
-        _save(
-            path,
-            u,
-            state,
-            best_u,
-            best_loss,
-            since,
-            np.asarray(history),
-            np.asarray(walls),
-            steps_done,
-            meta,
-        )
-
     key = jax.random.key(cfg.seed)
     start = time.perf_counter()
-    offset = walls[-1] if walls else 0.0
-    step, first_done = step0, None
-    for step in range(step0, cfg.steps):
-        active = since < cfg.patience
+    offset = loop.walls[-1] if loop.walls else 0.0
+    step, first_done = loop.step, None
+    for step in range(loop.step, cfg.steps):
+        active = loop.since < cfg.patience
         if not active.any():
             break
         keys = jax.random.split(jax.random.fold_in(key, step), n)
         frac = step / max(cfg.steps - 1, 1)
         sigma = cfg.es_sigma * (cfg.es_sigma_final / cfg.es_sigma) ** frac
-        u_new, state, vals = step_fn(jnp.asarray(u), state, keys, jnp.asarray(active), sigma)
-        vals = np.where(np.isfinite(np.asarray(vals)), np.asarray(vals), np.inf)
-        better = active & (vals < best_loss - cfg.min_delta)
-        best_u = np.where(better[:, None], np.asarray(u), best_u)  # vals belong to u
-        best_loss = np.where(better, vals, best_loss)
-        since = np.where(better, 0, since + active)
-        u = np.asarray(u_new)
-        history.append(np.where(active, vals, np.nan))
-        walls.append(offset + time.perf_counter() - start)
+        out = step_fn(jnp.asarray(loop.u), loop.state, keys, jnp.asarray(active), sigma)
+        vals = _record(loop, *out, active, cfg.min_delta)
+        loop.walls.append(offset + time.perf_counter() - start)
         if progress is not None:
             progress(step, vals)
         if path is not None and (step + 1) % cfg.checkpoint_every == 0:
-            checkpoint(step + 1)
+            _save(path, loop, step + 1, meta)
         first_done = first_done or time.perf_counter()
         if cfg.wall_budget is not None and time.perf_counter() - first_done >= cfg.wall_budget:
             step += 1
@@ -360,14 +393,13 @@ def fit(
         step = cfg.steps
     steps_run = min(cfg.steps, step)
     if path is not None:
-        checkpoint(steps_run)
-    best_theta = np.asarray(to_physical(specs, jnp.asarray(best_u)))
+        _save(path, loop, steps_run, meta)
     return FitResult(
-        best_theta=best_theta,
-        best_loss=np.asarray(best_loss),
-        history=np.asarray(history).reshape(-1, n),
-        best_start=int(np.argmin(best_loss)),
+        best_theta=np.asarray(to_physical(specs, jnp.asarray(loop.best_u))),
+        best_loss=np.asarray(loop.best_loss),
+        history=np.asarray(loop.history).reshape(-1, n),
+        best_start=int(np.argmin(loop.best_loss)),
         steps_run=int(steps_run),
         wall_s=time.perf_counter() - start,
-        history_wall_s=np.asarray(walls),
+        history_wall_s=np.asarray(loop.walls),
     )

@@ -67,6 +67,95 @@ class CMAResult:
     wall_s: float
 
 
+@dataclasses.dataclass(frozen=True)
+class _Strategy:
+    """Default strategy parameters of Hansen (2016), Table 1, for P parameters.
+
+    Attributes:
+        lam: λ, points per generation; ``mu``: μ = ⌊λ/2⌋ selected.
+        w: (μ,) recombination weights (sum 1); ``mueff``: the variance-effective μ.
+        cc, cs: cumulation constants of the rank-one path and of the step size.
+        c1, cmu: learning rates of the rank-one and rank-μ covariance updates.
+        damps: step-size damping; ``chin``: E‖N(0, I)‖.
+    """
+
+    lam: int
+    mu: int
+    w: np.ndarray
+    mueff: float
+    cc: float
+    cs: float
+    c1: float
+    cmu: float
+    damps: float
+    chin: float
+
+
+def _strategy(n: int, popsize: int | None) -> _Strategy:
+    """Hansen's defaults for ``n`` parameters (``popsize`` None: λ = 4 + ⌊3 ln n⌋)."""
+    lam = popsize or 4 + int(3 * math.log(n))
+    mu = lam // 2
+    w = math.log(mu + 0.5) - np.log(np.arange(1, mu + 1))
+    w = w / w.sum()
+    mueff = 1.0 / np.sum(w**2)
+    cs = (mueff + 2) / (n + mueff + 5)
+    c1 = 2 / ((n + 1.3) ** 2 + mueff)
+    return _Strategy(
+        lam=lam,
+        mu=mu,
+        w=w,
+        mueff=mueff,
+        cc=(4 + mueff / n) / (n + 4 + 2 * mueff / n),
+        cs=cs,
+        c1=c1,
+        cmu=min(1 - c1, 2 * (mueff - 2 + 1 / mueff) / ((n + 2) ** 2 + mueff)),
+        damps=1 + 2 * max(0.0, math.sqrt((mueff - 1) / (n + 1)) - 1) + cs,
+        chin=math.sqrt(n) * (1 - 1 / (4 * n) + 1 / (21 * n**2)),
+    )
+
+
+@dataclasses.dataclass
+class _Search:
+    """The search distribution N(mean, σ² C) and its evolution paths (unconstrained units).
+
+    Attributes:
+        mean: (P,) mean; ``sigma``: step size; ``cov``: (P, P) covariance C.
+        pc: (P,) evolution path of C; ``ps``: (P,) conjugate path of σ.
+    """
+
+    mean: np.ndarray
+    sigma: float
+    cov: np.ndarray
+    pc: np.ndarray
+    ps: np.ndarray
+
+
+def _update(s: _Search, k: _Strategy, y_sel: np.ndarray, eig: tuple, generation: int) -> None:
+    """One generation's update of ``s`` from the μ best steps ``y_sel`` (μ, P), best first.
+
+    ``eig``: ``(d, vecs)``, the square roots of C's eigenvalues and its eigenvectors, as the
+    samples were drawn. Hansen (2016), Eqs. 41–47: recombination, cumulative step-size
+    adaptation, rank-one and rank-μ covariance updates.
+    """
+    d, vecs = eig
+    n = len(s.mean)
+    y_w = k.w @ y_sel
+    s.mean = s.mean + s.sigma * y_w
+    c_inv_sqrt = vecs @ np.diag(1 / d) @ vecs.T
+    s.ps = (1 - k.cs) * s.ps + math.sqrt(k.cs * (2 - k.cs) * k.mueff) * (c_inv_sqrt @ y_w)
+    ps_norm = np.linalg.norm(s.ps) / math.sqrt(1 - (1 - k.cs) ** (2 * (generation + 1)))
+    hsig = ps_norm / k.chin < 1.4 + 2 / (n + 1)
+    s.pc = (1 - k.cc) * s.pc + hsig * math.sqrt(k.cc * (2 - k.cc) * k.mueff) * y_w
+    rank_mu = (y_sel.T * k.w) @ y_sel
+    cov = (
+        (1 - k.c1 - k.cmu) * s.cov
+        + k.c1 * (np.outer(s.pc, s.pc) + (1 - hsig) * k.cc * (2 - k.cc) * s.cov)
+        + k.cmu * rank_mu
+    )
+    s.cov = (cov + cov.T) / 2
+    s.sigma *= math.exp((k.cs / k.damps) * (np.linalg.norm(s.ps) / k.chin - 1))
+
+
 def cmaes(
     loss_fn: Callable[[jax.Array], jax.Array],
     specs: tuple[fit.ParamSpec, ...],
@@ -91,61 +180,33 @@ def cmaes(
     """
     specs = tuple(specs)
     n = len(specs)
-    lam = cfg.popsize or 4 + int(3 * math.log(n))
-    mu = lam // 2
-    w = math.log(mu + 0.5) - np.log(np.arange(1, mu + 1))
-    w = w / w.sum()
-    mueff = 1.0 / np.sum(w**2)
-    cc = (4 + mueff / n) / (n + 4 + 2 * mueff / n)
-    cs = (mueff + 2) / (n + mueff + 5)
-    c1 = 2 / ((n + 1.3) ** 2 + mueff)
-    cmu = min(1 - c1, 2 * (mueff - 2 + 1 / mueff) / ((n + 2) ** 2 + mueff))
-    damps = 1 + 2 * max(0.0, math.sqrt((mueff - 1) / (n + 1)) - 1) + cs
-    chin = math.sqrt(n) * (1 - 1 / (4 * n) + 1 / (21 * n**2))
-
+    k = _strategy(n, cfg.popsize)
     to_phys = jax.jit(lambda u: fit.to_physical(specs, u))
     f = batched_loss or jax.jit(jax.vmap(loss_fn))
     rng = np.random.default_rng(cfg.seed)
     mean = np.asarray(fit.to_unconstrained(specs, np.asarray(theta0, np.float32)), float)
-    sigma, cov = cfg.sigma0, np.eye(n)
-    pc, ps = np.zeros(n), np.zeros(n)
+    s = _Search(mean=mean, sigma=cfg.sigma0, cov=np.eye(n), pc=np.zeros(n), ps=np.zeros(n))
     best_u, best = mean.copy(), math.inf
     hist, walls, evals = [], [], 0
     start = time.perf_counter()
     for g in range(cfg.generations):
-        vals_, vecs = np.linalg.eigh(cov)
+        vals_, vecs = np.linalg.eigh(s.cov)
         d = np.sqrt(np.maximum(vals_, 1e-20))
-        z = rng.standard_normal((lam, n))
+        z = rng.standard_normal((k.lam, n))
         y = z * d @ vecs.T  # y ~ N(0, C)
-        x = mean + sigma * y
+        x = s.mean + s.sigma * y
         loss = np.asarray(f(to_phys(jnp.asarray(x, jnp.float32))), float)
-        evals += lam
-        loss = np.where(np.isfinite(loss), loss, np.inf)
+        evals += k.lam
+        loss = np.where(np.isfinite(loss), loss, np.inf)  # non-finite losses rank last
         order = np.argsort(loss)
         if loss[order[0]] < best:
             best, best_u = float(loss[order[0]]), x[order[0]].copy()
-        y_sel = y[order[:mu]]
-        y_w = w @ y_sel
-        mean = mean + sigma * y_w
-        c_inv_sqrt = vecs @ np.diag(1 / d) @ vecs.T
-        ps = (1 - cs) * ps + math.sqrt(cs * (2 - cs) * mueff) * (c_inv_sqrt @ y_w)
-        hsig = np.linalg.norm(ps) / math.sqrt(1 - (1 - cs) ** (2 * (g + 1))) / chin < 1.4 + 2 / (
-            n + 1
-        )
-        pc = (1 - cc) * pc + hsig * math.sqrt(cc * (2 - cc) * mueff) * y_w
-        rank_mu = (y_sel.T * w) @ y_sel
-        cov = (
-            (1 - c1 - cmu) * cov
-            + c1 * (np.outer(pc, pc) + (1 - hsig) * cc * (2 - cc) * cov)
-            + cmu * rank_mu
-        )
-        cov = (cov + cov.T) / 2
-        sigma *= math.exp((cs / damps) * (np.linalg.norm(ps) / chin - 1))
+        _update(s, k, y[order[: k.mu]], (d, vecs), g)
         hist.append(best)
         walls.append(time.perf_counter() - start)
         if progress is not None:
             progress(g, best)
-        if sigma < cfg.tol_sigma:
+        if s.sigma < cfg.tol_sigma:
             break
         if cfg.wall_budget is not None and walls[-1] - walls[0] >= cfg.wall_budget:
             break
