@@ -27,7 +27,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from walknet_jax import fit, fit_cma, fit_targets
+from walknet_jax import fit, fit_cma, fit_recovery, fit_targets
+from walknet_jax.fit_targets import Problem
 
 #: Statistics shown and compared (DESIGN §6.1 names + Dürr groups for the stick target).
 SHOWN = ("period_s", "swing_s", "stance_s", "duty", *fit_targets.PHASES, "speed_mps")
@@ -198,6 +199,76 @@ def stick_hard(problem, hard: list[dict]) -> dict:
     return out
 
 
+def get_problem(name: str, win: fit_targets.Window | None = None, **options) -> Problem:
+    """``'synthetic'`` (``fit_recovery``; ``win`` is ignored), ``'fly'`` or ``'stick'``;
+    ``options`` go to the problem's maker (stick: ``n_seeds``, ``hard_duration``)."""
+    if name == "synthetic":
+        return fit_recovery.recovery_problem()
+    makers = {"fly": fit_targets.fly_problem, "stick": fit_targets.stick_problem}
+    if name not in makers:
+        raise ValueError(f"unknown fit target {name!r}; targets are synthetic, fly, stick")
+    return makers[name](**options) if win is None else makers[name](win, **options)
+
+
+def _relaxed_fit(
+    problem: Problem, out: Path, steps: int, starts: int, grad: str | None, seed: int,
+    progress: bool,
+) -> tuple[fit.FitResult, fit.FitConfig]:  # fmt: skip
+    """The relaxed fit of ``problem`` from ``starts`` starts (the first at ``problem.init``,
+    the rest random), checkpointed in ``out``; returns (result, the settings it ran with)."""
+    init = fit.random_starts(problem.specs, starts, seed=seed)
+    init[0] = np.clip(problem.init, [s.lo for s in problem.specs], [s.hi for s in problem.specs])
+    cfg = problem.settings or fit.FitConfig(grad="es", patience=max(steps // 3, 10))
+    cfg = dataclasses.replace(cfg, steps=steps, seed=seed, grad=grad or cfg.grad)
+
+    def show(step, vals):
+        if progress:
+            print(f"\rstep {step + 1}/{steps}  best loss {np.nanmin(vals):.4g}", end="", flush=True)
+
+    result = fit.fit(problem.loss, problem.specs, init, cfg, checkpoint_dir=out, progress=show)
+    if progress:
+        print()
+    return result, cfg
+
+
+def _summary(problem: Problem, hard_list: list) -> dict:
+    """Hard statistics of one Params over the problem's velocities, as fit.json holds them."""
+    if problem.name == "stick":
+        return stick_hard(problem, hard_list) | {"per_velocity": hard_list}
+    return _merge(hard_list)
+
+
+def _params_doc(specs, theta) -> dict:
+    """fit.json's ``fitted_params``: value, unit, bounds, path, index and mode per parameter."""
+    return {
+        s.name: {"value": float(v), "unit": s.unit, "bounds": [s.lo, s.hi], "path": s.path}
+        | ({"index": s.index} if s.index is not None else {})
+        | {"mode": s.mode}
+        for s, v in zip(specs, theta)
+    }
+
+
+def _checks_doc(problem: Problem, theta, heldout: dict | None) -> dict:
+    """fit.json's checks of the fitted ``theta``: the held-out noise seeds (stick) and the
+    relative error against the true parameters (synthetic)."""
+    doc = {}
+    if heldout is not None:
+        doc["fitted_stats_heldout"] = heldout
+        doc["heldout"] = {
+            "keys": list(fit_targets.STICK_HELDOUT_KEYS),
+            "duration_s": fit_targets.STICK_HELDOUT_DURATION,
+            "in_duerr_range": {
+                k: lo <= heldout[k] <= hi for k, (lo, hi) in fit_targets.DUERR_RANGES.items()
+            },
+        }
+    if problem.truth is not None:
+        doc["true_params"] = dict(zip([s.name for s in problem.specs], problem.truth))
+        doc["relative_error"] = {
+            s.name: abs(v - t) / abs(t) for s, v, t in zip(problem.specs, theta, problem.truth)
+        }
+    return doc
+
+
 def run(
     target: str,
     out: str | Path,
@@ -218,24 +289,13 @@ def run(
     (:func:`hard_stage`, ``hard_generations`` CMA-ES generations of ``hard_popsize`` per
     start, ``hard_random`` extra random starts; ``hard_generations=0``: none). ``grad``:
     ``'es'``, ``'mix'`` or ``'ad'``; None: the problem's own settings (``problem.settings``:
-    Adam + autodiff for synthetic), else ``'es'``. ``problem_options`` go to ``fit_targets.get_problem`` (stick:
-    ``n_seeds``, ``hard_duration``).
+    Adam + autodiff for synthetic), else ``'es'``. ``problem_options`` go to
+    :func:`get_problem` (stick: ``n_seeds``, ``hard_duration``).
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    problem = fit_targets.get_problem(target, **(problem_options or {}))
-    init = fit.random_starts(problem.specs, starts, seed=seed)
-    init[0] = np.clip(problem.init, [s.lo for s in problem.specs], [s.hi for s in problem.specs])
-    cfg = problem.settings or fit.FitConfig(grad="es", patience=max(steps // 3, 10))
-    cfg = dataclasses.replace(cfg, steps=steps, seed=seed, grad=grad or cfg.grad)
-
-    def show(step, vals):
-        if progress:
-            print(f"\rstep {step + 1}/{steps}  best loss {np.nanmin(vals):.4g}", end="", flush=True)
-
-    result = fit.fit(problem.loss, problem.specs, init, cfg, checkpoint_dir=out, progress=show)
-    if progress:
-        print()
+    problem = get_problem(target, **(problem_options or {}))
+    result, cfg = _relaxed_fit(problem, out, steps, starts, grad, seed, progress)
     theta = soft_theta = result.theta
     hard = None
     if problem.hard_loss is not None and hard_generations > 0:
@@ -244,36 +304,26 @@ def run(
             print(f"hard stage: loss {min(r['loss'] for r in hard['runs']):.4g}")
     before = fit_targets.hard_stats(problem, problem.init)
     after = fit_targets.hard_stats(problem, theta)
-
-    def summary(hard_list):
-        if problem.name == "stick":
-            return stick_hard(problem, hard_list) | {"per_velocity": hard_list}
-        return _merge(hard_list)
-
-    fitted, initial = summary(after[0]), summary(before[0])
+    fitted, initial = _summary(problem, after[0]), _summary(problem, before[0])
     # Noisy model: the check on noise seeds the fit never saw (also drawn in before_after.png).
     heldout = fit_targets.stick_heldout(problem, theta) if problem.name == "stick" else None
     plot(result, problem, before, after, (initial, fitted), out, hard, heldout)
-    params = {
-        s.name: {"value": float(v), "unit": s.unit, "bounds": [s.lo, s.hi], "path": s.path}
-        | ({"index": s.index} if s.index is not None else {})
-        | {"mode": s.mode}
-        for s, v in zip(problem.specs, theta)
-    }
     best_curve = np.fmin.accumulate(np.nan_to_num(result.history[:, result.best_start], nan=np.inf))
+    names = [s.name for s in problem.specs]
+    relaxed_hard = (
+        _summary(problem, fit_targets.hard_stats(problem, soft_theta)[0]) if hard else None
+    )
     doc = {
         "target": target,
-        "fitted_params": params,
+        "fitted_params": _params_doc(problem.specs, theta),
         "target_stats": problem.targets,
         "fitted_stats": fitted,
         "loss_history": best_curve,
-        "initial_params": dict(zip([s.name for s in problem.specs], problem.init)),
+        "initial_params": dict(zip(names, problem.init)),
         "initial_stats": initial,
         "fitted_stats_soft": _scalars(problem.stats(jnp.asarray(theta, jnp.float32))),
-        "relaxed_params": dict(zip([s.name for s in problem.specs], soft_theta)),
-        "relaxed_stats_hard": summary(fit_targets.hard_stats(problem, soft_theta)[0])
-        if hard
-        else None,
+        "relaxed_params": dict(zip(names, soft_theta)),
+        "relaxed_stats_hard": relaxed_hard,
         "hard_stage": hard,
         "hard_best_loss": min(r["loss"] for r in hard["runs"]) if hard else None,
         "best_loss": float(result.best_loss[result.best_start]),
@@ -283,22 +333,7 @@ def run(
         "settings": dataclasses.asdict(cfg)
         | {"starts": starts, "problem_options": dict(problem_options or {})},
     }
-    if heldout is not None:
-        doc["fitted_stats_heldout"] = heldout
-        doc["heldout"] = {
-            "keys": list(fit_targets.STICK_HELDOUT_KEYS),
-            "duration_s": fit_targets.STICK_HELDOUT_DURATION,
-            "in_duerr_range": {
-                k: lo <= doc["fitted_stats_heldout"][k] <= hi
-                for k, (lo, hi) in fit_targets.DUERR_RANGES.items()
-            },
-        }
-    if problem.truth is not None:
-        doc["true_params"] = dict(zip([s.name for s in problem.specs], problem.truth))
-        doc["relative_error"] = {
-            s.name: abs(v - t) / abs(t) for s, v, t in zip(problem.specs, theta, problem.truth)
-        }
-    doc = _clean(doc)
+    doc = _clean(doc | _checks_doc(problem, theta, heldout))
     (out / "fit.json").write_text(json.dumps(doc, indent=1))
     (out / "params.json").write_text(json.dumps(doc["fitted_params"], indent=1))
     return doc

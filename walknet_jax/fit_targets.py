@@ -354,19 +354,6 @@ def stick_problem(
     )
 
 
-def get_problem(name: str, win: Window | None = None, **options) -> Problem:
-    """``'synthetic'`` (``fit_recovery``; ``win`` is ignored), ``'fly'`` or ``'stick'``;
-    ``options`` go to the problem's maker (stick: ``n_seeds``, ``hard_duration``)."""
-    from walknet_jax import fit_recovery  # imports this module
-
-    if name == "synthetic":
-        return fit_recovery.recovery_problem()
-    makers = {"fly": fly_problem, "stick": stick_problem}
-    if name not in makers:
-        raise ValueError(f"unknown fit target {name!r}; targets are synthetic, fly, stick")
-    return makers[name](**options) if win is None else makers[name](win, **options)
-
-
 def hard_window_stats(
     params: Params, duration: float = 20.0, transient: float = 5.0, key: int = 0
 ) -> dict:

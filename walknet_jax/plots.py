@@ -123,6 +123,60 @@ def footfall_diagram(
     return _save(fig, path)
 
 
+def _gait_regions(ax, xmax: float) -> None:
+    """Wave / tetrapod / tripod wedges of the delay-3-1–period plane (ratio bounds of
+    ``gait.py``), their ideal ratios 1/3, 2/3, 1 as lines, and the names (seed Fig. 6)."""
+    grid = np.linspace(0.0, xmax, 50)
+    bounds = {
+        "wave": (0.0, gait.WAVE_MAX_RATIO),
+        "tetrapod": (gait.WAVE_MAX_RATIO, gait.TETRAPOD_MAX_RATIO),
+        "tripod": (gait.TETRAPOD_MAX_RATIO, 1.0),
+    }
+    ideal = {"wave": 1 / 3, "tetrapod": 2 / 3, "tripod": 1.0}
+    for name, (lo, hi) in bounds.items():
+        ax.fill_between(grid, lo * grid, hi * grid, color=REGION_COLORS[name], lw=0, zorder=0)
+        ax.plot(grid, ideal[name] * grid, ":" if hi < 1 else "-", color="0.4", lw=1, zorder=1)
+        r = 0.5 * (lo + hi)
+        ax.text(
+            0.93 * xmax,
+            r * 0.93 * xmax,
+            name,
+            ha="right",
+            va="center",
+            color="0.25",
+            rotation_mode="anchor",
+            fontsize=9,
+        )
+    ax.text(
+        0.45 * xmax,
+        0.45 * xmax,
+        "delay = period",
+        rotation=45,
+        ha="center",
+        va="bottom",
+        fontsize=8,
+        color="0.3",
+        rotation_mode="anchor",
+        transform_rotates_text=True,
+    )
+
+
+def _points(fig, ax, x, y, labels, color, color_label: str) -> None:
+    """Scatter of the (N,) points: one legend entry per label, or coloured by ``color`` with a
+    colorbar, or black."""
+    if labels is not None:
+        labels = np.asarray(labels).ravel()
+        for lab in dict.fromkeys(labels.tolist()):
+            sel = labels == lab
+            ax.scatter(x[sel], y[sel], s=22, label=str(lab), zorder=3)
+        ax.legend(fontsize=8, loc="upper left")
+    elif color is None:
+        ax.scatter(x, y, s=22, c="k", zorder=3)
+    else:
+        sc = ax.scatter(x, y, s=22, c=color, zorder=3, cmap="viridis")
+        fig.colorbar(sc, ax=ax, label=color_label)
+
+
 def delay31_vs_period(
     period_s,
     delay31_s,
@@ -158,53 +212,10 @@ def delay31_vs_period(
     top = max(np.max(np.r_[x[finite], y[finite], 0.0]) * 1.15, 0.5)
     xmax = float(max_period or top)
     fig, ax = _axes(ax, (6.0, 5.0))
-    grid = np.linspace(0.0, xmax, 50)
-    bounds = {
-        "wave": (0.0, gait.WAVE_MAX_RATIO),
-        "tetrapod": (gait.WAVE_MAX_RATIO, gait.TETRAPOD_MAX_RATIO),
-        "tripod": (gait.TETRAPOD_MAX_RATIO, 1.0),
-    }
-    ideal = {"wave": 1 / 3, "tetrapod": 2 / 3, "tripod": 1.0}
-    for name, (lo, hi) in bounds.items():
-        ax.fill_between(grid, lo * grid, hi * grid, color=REGION_COLORS[name], lw=0, zorder=0)
-        ax.plot(grid, ideal[name] * grid, ":" if hi < 1 else "-", color="0.4", lw=1, zorder=1)
-        r = 0.5 * (lo + hi)
-        ax.text(
-            0.93 * xmax,
-            r * 0.93 * xmax,
-            name,
-            ha="right",
-            va="center",
-            color="0.25",
-            rotation_mode="anchor",
-            fontsize=9,
-        )
-    ax.text(
-        0.45 * xmax,
-        0.45 * xmax,
-        "delay = period",
-        rotation=45,
-        ha="center",
-        va="bottom",
-        fontsize=8,
-        color="0.3",
-        rotation_mode="anchor",
-        transform_rotates_text=True,
-    )
+    _gait_regions(ax, xmax)
     if period_sd is not None or delay_sd is not None:
         ax.errorbar(x, y, xerr=period_sd, yerr=delay_sd, fmt="none", ecolor="0.5", lw=0.8)
-    if labels is not None:
-        labels = np.asarray(labels).ravel()
-        for lab in dict.fromkeys(labels.tolist()):
-            sel = labels == lab
-            ax.scatter(x[sel], y[sel], s=22, label=str(lab), zorder=3)
-        ax.legend(fontsize=8, loc="upper left")
-    else:
-        if color is None:
-            ax.scatter(x, y, s=22, c="k", zorder=3)
-        else:
-            sc = ax.scatter(x, y, s=22, c=color, zorder=3, cmap="viridis")
-            fig.colorbar(sc, ax=ax, label=color_label)
+    _points(fig, ax, x, y, labels, color, color_label)
     ax.set_xlim(0.0, xmax)
     ax.set_ylim(0.0, 1.05 * xmax)
     ax.set_xlabel("step period (s)")
