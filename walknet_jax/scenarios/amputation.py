@@ -199,54 +199,21 @@ def middle_figure(rec, table, dt, velocity, path) -> Figure:
     "≤ 2 legs removed (22 masks): most configurations walk; middle-leg loss: front–hind phase 0.5 ± 0.1 with the "
     "middle-leg influence, not without",
 )
-def run(out: Path, quick: bool) -> ScenarioResult:
-    """All ≤ 2-leg masks × velocities × start postures, plus L2 / R2 amputees with and without
-    the middle-leg influence (``QUICK`` or ``FULL`` sizes)."""
-    size = QUICK if quick else FULL
-    cfg = Config(duration=size["duration"])
-    dt = cfg.ctrl_dt
-    table = _runs(size["velocities"], size["seeds"])
-    keys = jax.random.split(jax.random.key(0), len(table))
-    rec = jax.device_get(rollout.rollout_batch(_batched(table), cfg, keys))
-    res = analyse(rec, table, dt)
-    out = Path(out)
-    matrix = res[res["kind"] == "matrix"]
-    legs_lost = lambda masks: np.array([int(6 - legs.parse_mask(m).sum()) for m in masks])
-    n_lost = legs_lost(matrix["amputated"])
-    walk = matrix.groupby(["amputated", "velocity"], sort=False)["walks"].mean().unstack()
+def _legs_lost(masks) -> np.ndarray:
+    """(N,) number of legs amputated in each mask string."""
+    return np.array([int(6 - legs.parse_mask(m).sum()) for m in masks])
+
+
+def matrix_metrics(matrix: pd.DataFrame) -> tuple[dict, bool]:
+    """Metrics of the mask × velocity × posture runs, and whether the seed's claim holds for
+    them (every one-leg loss and most two-leg losses overcome, one leg alone on a side
+    statically unstable)."""
+    n_lost = _legs_lost(matrix["amputated"])
     per_mask = matrix.groupby("amputated", sort=False)["walks"].mean()
-    lost = legs_lost(per_mask.index)
+    lost = _legs_lost(per_mask.index)
     overcome = per_mask >= OVERCOME_FRACTION
     lone = matrix.loc[matrix["amputated"].isin(list(SINGLE_LEG_SIDES)), "lone_leg_off_max_margin_m"]
-    walk.to_csv(out / "walk_matrix.csv")
-    res.to_csv(out / "runs.csv", index=False)
-    mpath = out / "amputation_matrix.png"
-    plots.amputation_matrix(
-        walk, path=mpath, title="Walking after amputation (tuned, kinematic body)"
-    )
-    fpath = out / "middle_leg.png"
-    fig_v = FIGURE_VELOCITY if FIGURE_VELOCITY in size["velocities"] else size["velocities"][-1]
-    middle_figure(rec, res, dt, fig_v, fpath)
-    mid = res[res["kind"] == "middle"]
-    with_ = mid[mid["middle_gain"] == 1.0]
-    without = mid[mid["middle_gain"] == 0.0]
-    err = lambda d: gait.circular_distance(d["phase_front_hind"], PHASE_TARGET)
-    per_v = {}
-    for v, grp in mid.groupby("velocity"):
-        w, wo = grp[grp["middle_gain"] == 1.0], grp[grp["middle_gain"] == 0.0]
-        per_v[f"{v}"] = {
-            "phase_with": [round(float(x), 3) for x in w["phase_front_hind"]],
-            "phase_without": [round(float(x), 3) for x in wo["phase_front_hind"]],
-            "side_unsupported_with": float(w["frac_side_unsupported"].mean()),
-            "side_unsupported_without": float(wo["frac_side_unsupported"].mean()),
-            "frac_unstable_with": float(w["frac_unstable"].mean()),
-            "frac_unstable_without": float(wo["frac_unstable"].mean()),
-        }
     metrics = {
-        "velocities_mps": list(size["velocities"]),
-        "start_postures": size["seeds"],
-        "duration_s": size["duration"],
-        "masks": len(legs.all_masks(2)),
         "fraction_runs_walk": float(matrix["walks"].mean()),
         "fraction_intact_walk": float(matrix.loc[n_lost == 0, "walks"].mean()),
         "fraction_one_leg_walk": float(matrix.loc[n_lost == 1, "walks"].mean()),
@@ -262,6 +229,33 @@ def run(out: Path, quick: bool) -> ScenarioResult:
         "masks_not_always_walking": sorted(
             {m or "intact" for m in matrix.loc[~matrix["walks"], "amputated"]}
         ),
+    }
+    passed = (
+        bool(overcome[lost <= 1].all())
+        and metrics["two_leg_masks_overcome"] > metrics["two_leg_masks"] / 2
+        and metrics["single_leg_side_margin_m"] < 0.0
+    )
+    return metrics, passed
+
+
+def middle_metrics(mid: pd.DataFrame) -> tuple[dict, bool]:
+    """Metrics of the L2 / R2 amputees with and without the middle-leg influence, and whether
+    the seed's claim holds (front and hind legs alternate with it, not without it)."""
+    with_ = mid[mid["middle_gain"] == 1.0]
+    without = mid[mid["middle_gain"] == 0.0]
+    err = lambda d: gait.circular_distance(d["phase_front_hind"], PHASE_TARGET)
+    per_v = {}
+    for v, grp in mid.groupby("velocity"):
+        w, wo = grp[grp["middle_gain"] == 1.0], grp[grp["middle_gain"] == 0.0]
+        per_v[f"{v}"] = {
+            "phase_with": [round(float(x), 3) for x in w["phase_front_hind"]],
+            "phase_without": [round(float(x), 3) for x in wo["phase_front_hind"]],
+            "side_unsupported_with": float(w["frac_side_unsupported"].mean()),
+            "side_unsupported_without": float(wo["frac_side_unsupported"].mean()),
+            "frac_unstable_with": float(w["frac_unstable"].mean()),
+            "frac_unstable_without": float(wo["frac_unstable"].mean()),
+        }
+    metrics = {
         "with_influence_max_phase_error_cycles": float(err(with_).max()),
         "with_influence_fraction_in_tolerance": float(np.mean(err(with_) <= PHASE_TOL)),
         "with_influence_all_walk": bool(with_["walks"].all()),
@@ -270,21 +264,53 @@ def run(out: Path, quick: bool) -> ScenarioResult:
         "without_influence_all_walk": bool(without["walks"].all()),
         "side_unsupported_with": float(with_["frac_side_unsupported"].mean()),
         "side_unsupported_without": float(without["frac_side_unsupported"].mean()),
-        "figure_velocity_mps": fig_v,
         "per_velocity": per_v,
     }
     passed = (
-        bool(overcome[lost <= 1].all())
-        and metrics["two_leg_masks_overcome"] > metrics["two_leg_masks"] / 2
-        and metrics["single_leg_side_margin_m"] < 0.0
-        and metrics["with_influence_fraction_in_tolerance"] == 1.0
+        metrics["with_influence_fraction_in_tolerance"] == 1.0
         and metrics["with_influence_all_walk"]
         and metrics["without_influence_fraction_in_tolerance"] < 1.0
     )
+    return metrics, passed
+
+
+def run(out: Path, quick: bool) -> ScenarioResult:
+    """All ≤ 2-leg masks × velocities × start postures, plus L2 / R2 amputees with and without
+    the middle-leg influence (``QUICK`` or ``FULL`` sizes)."""
+    size = QUICK if quick else FULL
+    cfg = Config(duration=size["duration"])
+    dt = cfg.ctrl_dt
+    table = _runs(size["velocities"], size["seeds"])
+    keys = jax.random.split(jax.random.key(0), len(table))
+    rec = jax.device_get(rollout.rollout_batch(_batched(table), cfg, keys))
+    res = analyse(rec, table, dt)
+    out = Path(out)
+    matrix = res[res["kind"] == "matrix"]
+    walk = matrix.groupby(["amputated", "velocity"], sort=False)["walks"].mean().unstack()
+    walk.to_csv(out / "walk_matrix.csv")
+    res.to_csv(out / "runs.csv", index=False)
+    mpath = out / "amputation_matrix.png"
+    plots.amputation_matrix(
+        walk, path=mpath, title="Walking after amputation (tuned, kinematic body)"
+    )
+    fpath = out / "middle_leg.png"
+    fig_v = FIGURE_VELOCITY if FIGURE_VELOCITY in size["velocities"] else size["velocities"][-1]
+    middle_figure(rec, res, dt, fig_v, fpath)
+    masks, masks_pass = matrix_metrics(matrix)
+    middle, middle_pass = middle_metrics(res[res["kind"] == "middle"])
+    metrics = {
+        "velocities_mps": list(size["velocities"]),
+        "start_postures": size["seeds"],
+        "duration_s": size["duration"],
+        "masks": len(legs.all_masks(2)),
+        **masks,
+        **middle,
+        "figure_velocity_mps": fig_v,
+    }
     claim = (
         "The loss of up to two legs is overcome for most configurations (every one-leg loss and "
         "most two-leg losses; one leg alone on a side cannot support the body statically); after "
         f"losing a middle leg the ipsilateral front and hind legs alternate (phase {PHASE_TARGET} ± {PHASE_TOL}) with the middle-leg influence and "
         "not without it (seed Sect. 4.2)."
     )
-    return ScenarioResult("amputation", claim, passed, metrics, [mpath, fpath])
+    return ScenarioResult("amputation", claim, masks_pass and middle_pass, metrics, [mpath, fpath])
