@@ -57,13 +57,12 @@ from walknet_jax import (
     sweep_writer,
 )  # fmt: skip
 from walknet_jax.struct import set_path
-from walknet_jax.sweep_spec import SweepSpec
-from walknet_jax.sweep_writer import ChunkResult
+from walknet_jax.sweep_spec import SweepError, SweepSpec
+from walknet_jax.sweep_writer import STORE, ChunkResult
 
 #: One background thread: a sweep's compilation runs while its store is created.
 _BACKGROUND = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="sweep-prepare")
 
-STORE = "dataset.zarr"
 #: Most runs per device in one chunk (CPU: ~2,048 per device is the fastest batch; GPU: the
 #: kinematic and MJX closed loops still gain up to 65,536, ``results/benchmarks.md``).
 MAX_PER_DEVICE = {"cpu": 1024, "gpu": 65536}
@@ -73,10 +72,6 @@ STATE_BYTES = {"kinematic": 64 * 1024, "mjx": 256 * 1024}
 #: Device bytes per record sample and run: the simulation's outputs and the gait analysis'
 #: scratch, twice what XLA reported for 3,000 samples on the CPU (17 + 35 B, 2026-12-20).
 SAMPLE_BYTES = 104
-
-
-class SweepError(RuntimeError):
-    """The sweep cannot run as asked (store of another spec, bad chunk size, …)."""
 
 
 def compile_count() -> int:
@@ -410,6 +405,57 @@ class SweepResult:
     timeline: dict = dataclasses.field(default_factory=dict)
 
 
+def _stored_chunk_size(group, path: Path, chunk_size: int | None, n_devices: int) -> int:
+    """Chunk size of the existing store ``group`` at ``path``, with a warning for each way this
+    call differs from the one that made it (chunk size, device count, code version)."""
+    stored = int(group.attrs["chunk_size"])
+    if chunk_size not in (None, stored):
+        warnings.warn(f"{path} was made with chunk_size {stored}; using it", stacklevel=3)
+    if int(group.attrs["n_devices"]) != n_devices:
+        warnings.warn(
+            f"{path} was started on {group.attrs['n_devices']} devices, now "
+            f"{n_devices}: new chunks may differ from old ones in the last float bits",
+            stacklevel=3,
+        )
+    if group.attrs.get("git_sha") != io.git_sha():
+        warnings.warn(f"{path} was started by code {group.attrs.get('git_sha')}", stacklevel=3)
+    return stored
+
+
+def _todo(group, chunk_size: int, n: int) -> tuple[list[int], int]:
+    """(this process's chunks not yet done, the runs in them) of a store of ``n`` runs."""
+    done = np.asarray(group["done"][:], bool)
+    n_chunks = math.ceil(n / chunk_size)
+    todo = [c for c in range(n_chunks) if not done[c * chunk_size : (c + 1) * chunk_size].all()]
+    todo = sweep_processes.share(todo, chunk_size, n)  # processes: this process's chunks
+    return todo, sum(min(chunk_size, n - c * chunk_size) for c in todo)
+
+
+def _result(spec, path, group, summary, sizes, todo, runner, clock) -> SweepResult:
+    """``SweepResult`` of a finished ``run_spec``: ``sizes`` = (runs, chunk size, chunks),
+    ``todo`` = (chunks run, runs in them), ``clock`` = (start time, traces at the start)."""
+    (n, chunk_size, n_chunks), (todo, n_todo), (start, traces0) = sizes, todo, clock
+    wall = time.perf_counter() - start
+    return SweepResult(
+        path=path,
+        summary=summary,
+        n_runs=n,
+        chunk_size=chunk_size,
+        n_chunks=n_chunks,
+        chunks_run=len(todo),
+        chunks_skipped=n_chunks - len(todo),
+        wall_s=wall,
+        runs_per_s=n_todo / wall if wall > 0 else float("nan"),
+        compiles=compile_count() - traces0,
+        compile_s=runner.compile_s if runner else 0.0,
+        records=group.attrs.get("records", "all"),
+        env_steps_per_s=n_todo * spec.config().n_steps / wall if wall > 0 else float("nan"),
+        timeline={
+            c: [t - start for t in ts] for c, ts in (runner.timeline if runner else {}).items()
+        },
+    )
+
+
 @sweep_processes.coordinated  # processes: agree, lease, process 0 prepares the store
 def run_spec(
     spec: SweepSpec,
@@ -446,18 +492,7 @@ def run_spec(
     path, n = out / STORE, plan.n_runs
     group = _open_store(path, spec, overwrite)
     if group is not None:
-        stored = int(group.attrs["chunk_size"])
-        if chunk_size not in (None, stored):
-            warnings.warn(f"{path} was made with chunk_size {stored}; using it", stacklevel=2)
-        if int(group.attrs["n_devices"]) != len(devices):
-            warnings.warn(
-                f"{path} was started on {group.attrs['n_devices']} devices, now "
-                f"{len(devices)}: new chunks may differ from old ones in the last float bits",
-                stacklevel=2,
-            )
-        if group.attrs.get("git_sha") != io.git_sha():
-            warnings.warn(f"{path} was started by code {group.attrs.get('git_sha')}", stacklevel=2)
-        chunk_size = stored
+        chunk_size = _stored_chunk_size(group, path, chunk_size, len(devices))
     per_process = math.ceil(n / sweep_processes.current().count)  # processes: each gets chunks
     chunk_size = chunk_size or auto_chunk_size(spec, per_process, devices)
     if chunk_size % len(devices):
@@ -470,10 +505,7 @@ def run_spec(
         out.mkdir(parents=True, exist_ok=True)
         group = _create_store(path, spec, plan, chunk_size, len(devices))
     (out / "spec.json").write_text(spec.to_json() + "\n")
-    done = np.asarray(group["done"][:], bool)
-    todo = [c for c in range(n_chunks) if not done[c * chunk_size : (c + 1) * chunk_size].all()]
-    todo = sweep_processes.share(todo, chunk_size, n)  # processes: this process's chunks
-    n_todo = sum(min(chunk_size, n - c * chunk_size) for c in todo)
+    todo, n_todo = _todo(group, chunk_size, n)
     bar = tqdm(
         total=n, initial=n - n_todo, unit="run", unit_scale=n >= 10_000, desc=spec.name,
         disable=not progress, smoothing=0.1,
@@ -482,25 +514,8 @@ def run_spec(
     run_chunks(runner, group, out, todo, bar, on_chunk)
     bar.close()
     summary = sweep_processes.finish(out, write_summary)  # processes: all done, then process 0
-    wall = time.perf_counter() - start
-    return SweepResult(
-        path=path,
-        summary=summary,
-        n_runs=n,
-        chunk_size=chunk_size,
-        n_chunks=n_chunks,
-        chunks_run=len(todo),
-        chunks_skipped=n_chunks - len(todo),
-        wall_s=wall,
-        runs_per_s=n_todo / wall if wall > 0 else float("nan"),
-        compiles=compile_count() - traces0,
-        compile_s=runner.compile_s if runner else 0.0,
-        records=group.attrs.get("records", "all"),
-        env_steps_per_s=n_todo * spec.config().n_steps / wall if wall > 0 else float("nan"),
-        timeline={
-            c: [t - start for t in ts] for c, ts in (runner.timeline if runner else {}).items()
-        },
-    )
+    return _result(spec, path, group, summary, (n, chunk_size, n_chunks), (todo, n_todo),
+                   runner, (start, traces0))  # fmt: skip
 
 
 def run_chunks(runner: Runner, group, out, todo, bar, on_chunk=None) -> None:

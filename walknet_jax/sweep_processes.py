@@ -44,6 +44,8 @@ from pathlib import Path
 import jax
 
 from walknet_jax import sweep_lease
+from walknet_jax.sweep_spec import SweepError
+from walknet_jax.sweep_writer import STORE
 
 ENV_COORDINATOR, ENV_COUNT, ENV_ID = (
     "JAX_COORDINATOR_ADDRESS",
@@ -162,8 +164,6 @@ class Processes:
     # ---------------------------------------------------------------- one run_spec call
     def run(self, fn, spec, out: Path, kwargs: dict):
         """Call ``fn(spec, out, **kwargs)`` (``run_spec``) as this process's part of the sweep."""
-        from walknet_jax.sweep_engine import SweepError
-
         self.calls += 1
         self.prefix, self.mine, self.ends = f"walknet/sweep{self.calls}", (0, 0), {}
         lease = None
@@ -204,8 +204,6 @@ class Processes:
     def _see_store(self, out: Path, nonce: str) -> None:
         """Wait until process 0's lease and complete store are visible here (shared file
         systems may show new files late); a store seen incomplete would be discarded."""
-        from walknet_jax.sweep_engine import STORE
-
         lease, deadline = out / sweep_lease.LEASE, time.monotonic() + 30.0
         while (sweep_lease.read(lease) or {}).get("nonce") != nonce or not (
             out / STORE / ".zmetadata"

@@ -52,6 +52,10 @@ class SpecError(ValueError):
     """A sweep spec is invalid; the message names the field and what is allowed."""
 
 
+class SweepError(RuntimeError):
+    """The sweep cannot run as asked (store of another spec, bad chunk size, …)."""
+
+
 @dataclasses.dataclass(frozen=True)
 class Axis:
     """One swept Param.

@@ -24,6 +24,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+#: Name of the sweep's zarr store in its output directory.
+STORE = "dataset.zarr"
+
 PARTS = "summary.parts"
 #: Chunks of at least this many runs have their summary.csv part written in worker processes.
 POOL_ROWS = 16384
