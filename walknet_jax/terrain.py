@@ -21,9 +21,11 @@ Contacts of a foot with a terrain box count as foot load (``mjx_body.foot_normal
 from __future__ import annotations
 
 import re
+from pathlib import Path
 
-from walknet_jax.bodies import mjx_body
-
+#: The flat-ground MJX model (written by ``models/generate_hexapod.py``); every terrain is built
+#: into a copy of it.
+MODEL_PATH = Path(__file__).resolve().parent / "models" / "hexapod.xml"
 #: Half extent (m) of the terrain in y, and its x range behind / ahead of the robot's start.
 HALF_WIDTH = 2.0
 X_RANGE = (-2.0, 12.0)
@@ -97,7 +99,7 @@ def model_xml(spec: tuple) -> str:
         spec: a feature ``("hole", x0, x1, y0, y1, depth)`` or ``("bar", x, height, thickness)``,
             or a tuple of features (at most one hole; bars stand on the walking surface).
     """
-    return with_terrain(mjx_body.MODEL_PATH.read_text(), spec)
+    return with_terrain(MODEL_PATH.read_text(), spec)
 
 
 def parse(text: str) -> tuple:

@@ -45,7 +45,6 @@ from __future__ import annotations
 import contextlib
 import functools
 import importlib.util
-import pathlib
 import sys
 
 import jax
@@ -59,12 +58,13 @@ with contextlib.redirect_stdout(sys.stderr):
     from mujoco import mjx
 
 from walknet_jax import clock, kinematics, legs, posture
+from walknet_jax import terrain as terrain_mod
 from walknet_jax.struct import PyTreeNode
+from walknet_jax.terrain import MODEL_PATH
 from walknet_jax.types import Config, Params, Sensors
 
 Array = jax.Array
 
-MODEL_PATH = pathlib.Path(__file__).resolve().parents[1] / "models" / "hexapod.xml"
 #: Foot sphere radius, m (must match the generator). The FK foot point is the sole: the sphere's
 #: lowest point when the tibia is vertical (its centre lies one radius up the tibia).
 FOOT_RADIUS = 0.02
@@ -162,8 +162,6 @@ def load_model(impl: str = "jax", timestep: float = 0.002, terrain: tuple = ()) 
     """
     _check_impl(impl)
     if terrain:
-        from walknet_jax import terrain as terrain_mod
-
         mj_model = mujoco.MjModel.from_xml_string(terrain_mod.model_xml(terrain))
     else:
         mj_model = mujoco.MjModel.from_xml_path(str(MODEL_PATH))
