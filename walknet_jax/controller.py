@@ -1,17 +1,21 @@
 """``walknet_step``: one control step of Walknet for one hexapod (seed Sect. 3, DESIGN §4).
 
-A readable pipeline of stages, each a pure function of its inputs:
+A pipeline of named stages, each a pure function of its inputs (one hexapod, no batch axes):
 
-1. read the motivation units (walk/stand, forward/backward, leg, swing, stance, targets);
-2. Target-net memories (fw/bw AEP and PEP) and the walking direction;
-3. PEP sensor against last step's shifted threshold (the one-step lag of Walknet, reference
-   notes §1.4) and ground contact after the minimum swing time;
-4. motivation-unit update (low-pass or instantaneous units, WTA, Hector's swing starters) →
-   new swing/stance state and timers (control steps, ``clock.py``);
-5. coordination rules 1–3, 5, middle-leg influence → PEP shifts for the next step, gated by
-   their channel units; rule 4 → swing targets;
-6. Swing-net and Stance-net, each gated by its motivation unit (or Hector's motor primitives,
-   ``primitives.py``), summed into joint velocities.
+1. ``motivation.read_units``: the last step's unit outputs (walk/stand, forward/backward, leg,
+   swing, stance, targets) and the walking direction;
+2. ``sense_stance_end``: Target-net memories (fw/bw AEP and PEP, seed Sect. 3.1), the PEP sensor
+   against last step's shifted threshold (the one-step lag of Walknet, reference notes §1.4)
+   and ground contact after the minimum swing time, less the levator reflex's obstacles;
+3. ``update_units``: the motivation network (low-pass or instantaneous units, WTA, seed Sect.
+   3.3) and Hector's swing starters;
+4. ``swing_decision``: swing state (swing output > stance output) and its step clock
+   (``clock.py``); ``pep_jitter``: a fresh PEP offset at each touchdown;
+5. ``coordination.coordinate``: the channel units and rules 1–3, 5 and the middle-leg influence →
+   PEP shifts for the next step; rule 4 → swing targets (seed Sect. 3.2);
+6. ``movement.swing_target``: rule 6 and the swing reflexes may move the swing target (seed
+   Sect. 4.2); ``movement.commands``: Swing-net and Stance-net, each gated by its motivation
+   unit (or Hector's motor primitives, ``primitives.py``), summed into joint velocities.
 
 The controller sees the world only through ``Sensors``, so it can be driven open-loop with
 scripted sensor streams.

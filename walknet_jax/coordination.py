@@ -121,47 +121,65 @@ def coordinate(
     Returns:
         ``Coordination``.
     """
-    swinging, time_in_state = leg_state
-    foot_x, pep_x, aep_x, direction = targets
+    swinging = leg_state[0]
     # Coordination channels, seed Sect. 3.3: low-pass (or instantaneous) units as the others.
-    rate = motivation.rate(
-        cfg.ctrl_dt, params.motivation.channel_tau, params.motivation.unit_dynamics
-    )
-    o_fw, o_bw = units.o[T.FORWARD], units.o[T.BACKWARD]
-    o_leg, o_tfw, o_tbw = units.leg[T.LEG], units.leg[T.TARGET_FW], units.leg[T.TARGET_BW]
+    mp = params.motivation
+    rate = motivation.rate(cfg.ctrl_dt, mp.channel_tau, mp.unit_dynamics)
     rel_load = pep.relative_load(load, params.leg_mask)
-    if cfg.rule_edges:  # only the edges of Config.rule_edges (channels.py; same shifts)
-        edges, tables = cfg.rule_edges, prepared["edges"]
-        drive = channels.channel_inputs(o_fw, o_bw, o_leg, o_tfw, o_tbw, tables, edges)
-        channel = motivation.step(state.channel, drive, rate)
-        gated = motivation.outputs(channel) * tables["gain"]
-        coact = channels.coactivation(tables, direction)
-        load_signal = pep.load_signal(rel_load, params.rules.replace(r5_coactivation=coact))
-        # Rules 1–3, 5 and the middle-leg influence, seed Sect. 3.2: per-sender activities.
-        activity = rules.activities(
-            swinging, time_in_state, foot_x, pep_x, aep_x, direction, params.velocity,
-            load_signal, params.rules, cfg,
-        )  # fmt: skip
-        edge_shifts = channels.shifts(activity, tables, direction, edges)
-        pep_shift = channels.pep_shift(edge_shifts, gated, edges)
-        new_target = channels.rule4_target(
-            foot_x, aep_x, pep_x, gated, tables, params.rules, direction, edges
-        )
-    else:
-        drive = channel_inputs(o_fw, o_bw, o_leg, o_tfw, o_tbw, params)
-        channel = motivation.step(state.channel, drive, rate)
-        gated = motivation.outputs(channel) * params.rules.gain[:, None, None]
-        # Backward walking: the rules with front↔hind mirrored edges (rules.backward_rules).
-        rule_params = rules.rules_for_direction(params.rules, direction)
-        load_signal = pep.load_signal(rel_load, rule_params)
-        # Rules 1–3, 5 and the middle-leg influence, seed Sect. 3.2: full (6, 6) tables.
-        shifts = rules.all_shifts(
-            swinging, time_in_state, foot_x, pep_x, aep_x, direction, params.velocity,
-            load_signal, rule_params, cfg,
-        )  # fmt: skip
-        pep_shift = jnp.sum(shifts * gated, axis=(0, 1))
-        new_target = target_net.rule4_target(foot_x, aep_x, pep_x, gated[3], rule_params)
+    # Channel inputs: forward, backward, leg, target_fw and target_bw unit outputs.
+    leg = units.leg
+    o = (units.o[T.FORWARD], units.o[T.BACKWARD], leg[T.LEG], leg[T.TARGET_FW], leg[T.TARGET_BW])
+    shifts = _sparse_shifts if cfg.rule_edges else _dense_shifts
+    channel, pep_shift, new_target = shifts(
+        params, cfg, state.channel, o, leg_state, targets, rel_load, rate, prepared
+    )
     # Rule 4, seed Sect. 3.2: the swing target is set while the leg is in stance and kept
     # during its swing.
     aep_target = jnp.where(swinging > 0.5, state.aep_target, new_target)
     return Coordination(channel=channel, pep_shift=pep_shift, aep_target=aep_target)
+
+
+def _sparse_shifts(params, cfg, channel, o, leg_state, targets, rel_load, rate, prepared):
+    """(channel (E,), PEP shifts (6,) m, rule-4 targets (6,) m) on the edges of
+    ``cfg.rule_edges`` (``channels.py``); arguments as :func:`coordinate`'s, ``channel``: the
+    previous step's, ``o``: the (), (), (6,), (6,), (6,) outputs of the forward, backward,
+    leg, target_fw and target_bw units, ``rel_load``: ``pep.relative_load``, ``rate``: the
+    channels' update rate."""
+    (swinging, time_in_state), (foot_x, pep_x, aep_x, direction) = leg_state, targets
+    edges, tables = cfg.rule_edges, prepared["edges"]
+    drive = channels.channel_inputs(*o, tables, edges)
+    channel = motivation.step(channel, drive, rate)
+    gated = motivation.outputs(channel) * tables["gain"]
+    coact = channels.coactivation(tables, direction)
+    load_signal = pep.load_signal(rel_load, params.rules.replace(r5_coactivation=coact))
+    # Rules 1–3, 5 and the middle-leg influence, seed Sect. 3.2: per-sender activities.
+    activity = rules.activities(
+        swinging, time_in_state, foot_x, pep_x, aep_x, direction, params.velocity,
+        load_signal, params.rules, cfg,
+    )  # fmt: skip
+    edge_shifts = channels.shifts(activity, tables, direction, edges)
+    pep_shift = channels.pep_shift(edge_shifts, gated, edges)
+    new_target = channels.rule4_target(
+        foot_x, aep_x, pep_x, gated, tables, params.rules, direction, edges
+    )
+    return channel, pep_shift, new_target
+
+
+def _dense_shifts(params, cfg, channel, o, leg_state, targets, rel_load, rate, prepared):
+    """(channel (N_RULES, 6, 6), PEP shifts (6,) m, rule-4 targets (6,) m) with every channel;
+    arguments as :func:`_sparse_shifts` (``prepared`` unused)."""
+    (swinging, time_in_state), (foot_x, pep_x, aep_x, direction) = leg_state, targets
+    drive = channel_inputs(*o, params)
+    channel = motivation.step(channel, drive, rate)
+    gated = motivation.outputs(channel) * params.rules.gain[:, None, None]
+    # Backward walking: the rules with front↔hind mirrored edges (rules.backward_rules).
+    rule_params = rules.rules_for_direction(params.rules, direction)
+    load_signal = pep.load_signal(rel_load, rule_params)
+    # Rules 1–3, 5 and the middle-leg influence, seed Sect. 3.2: full (6, 6) tables.
+    shifts = rules.all_shifts(
+        swinging, time_in_state, foot_x, pep_x, aep_x, direction, params.velocity,
+        load_signal, rule_params, cfg,
+    )  # fmt: skip
+    pep_shift = jnp.sum(shifts * gated, axis=(0, 1))
+    new_target = target_net.rule4_target(foot_x, aep_x, pep_x, gated[3], rule_params)
+    return channel, pep_shift, new_target
