@@ -46,6 +46,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
+import walknet_jax
 from walknet_jax.struct import get_path, set_path
 from walknet_jax.types import Params
 
@@ -371,3 +372,6 @@ def fit(
         wall_s=time.perf_counter() - start,
         history_wall_s=np.asarray(walls),
     )
+
+
+walknet_jax.callable_module(__name__)  # walknet_jax.fit(...) calls fit() above

@@ -158,12 +158,22 @@ def _rollout_batch(params: Params, cfg: Config, keys: jax.Array) -> Record:
     return jax.vmap(lambda p, k: simulate(p, cfg, k)[1])(params, keys)
 
 
-def rollout(params: Params, cfg: Config, key: jax.Array) -> Record:
-    """Jitted rollout of one hexapod; returns its Record.
+def rollout(params: Params, cfg: Config, key: jax.Array | int = 0) -> Record:
+    """Jitted rollout of one hexapod; returns its Record (``walknet_jax.simulate``).
 
     ``cfg`` is first specialised to concrete ``params`` (``specialize.py``: only the real
     coordination edges, rule 6 and the swing reflexes compiled out where their gains are 0).
+
+    Args:
+        params: one hexapod's parameters (no batch axis; batches go to ``rollout_batch``).
+        cfg: static configuration (body, duration, record stride).
+        key: PRNG key, or an int seed of one (``jax.random.key(key)``).
+
+    Returns:
+        Record with ``cfg.n_steps // cfg.record_stride`` samples.
     """
+    if isinstance(key, int):
+        key = jax.random.key(key)
     return _rollout(params, specialize.specialize(params, cfg), key)
 
 

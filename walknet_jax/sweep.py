@@ -18,7 +18,8 @@ import numpy as np
 import pandas as pd
 from tqdm.auto import tqdm
 
-from walknet_jax import gait, legs
+import walknet_jax
+from walknet_jax import gait, legs, presets
 from walknet_jax.rollout import Record, rollout_batch
 from walknet_jax.types import Config, Params
 
@@ -130,26 +131,102 @@ def run_batched(
     return jax.tree_util.tree_map(lambda *xs: np.concatenate(xs, axis=0), *outputs)
 
 
+def default_transient(duration: float) -> float:
+    """Seconds discarded before statistics where none is given: min(10 s, duration / 3) s."""
+    return min(gait.DEFAULT_TRANSIENT, duration / 3.0)
+
+
+def summarize(
+    record: Record, cfg: Config, *, leg_mask=None, transient: float | None = None
+) -> dict:
+    """Gait statistics of one run's Record (``walknet_jax.summarize``): :func:`gait.summarize`
+    of its swing record, body x, stability margin and fall / divergence flags.
+
+    Args:
+        record: Record of one hexapod (``rollout.rollout``): ``swinging`` (T, 6).
+        cfg: the Config it ran with (sample interval ``ctrl_dt · record_stride`` s).
+        leg_mask: (6,) presence mask (default: all six legs).
+        transient: seconds discarded before statistics (default :func:`default_transient`).
+
+    Returns:
+        dict of the summary columns (``period_s``, ``gait_class``, ``speed_mps``, …; see
+        :func:`gait.summarize`), NaN where a statistic is undefined.
+
+    Raises:
+        ValueError: for a Record with a batch axis (use :func:`summarize_record`).
+    """
+    record = jax.device_get(record)
+    if np.ndim(record.swinging) != 2:
+        raise ValueError(
+            f"record.swinging must have shape (T, 6) (one run), got {np.shape(record.swinging)}; "
+            "summarize a batch with sweep.summarize_record"
+        )
+    return gait.summarize(
+        record.swinging,
+        cfg.ctrl_dt * cfg.record_stride,
+        leg_mask=leg_mask,
+        body_x=record.x,
+        stability_margin=record.stability_margin,
+        fell=record.fell,
+        diverged=bool(np.asarray(record.diverged).any()),
+        transient=default_transient(cfg.duration) if transient is None else transient,
+    )
+
+
 def summarize_record(
     record: Record, cfg: Config, table: pd.DataFrame, preset: str, transient: float = 10.0
 ) -> pd.DataFrame:
     """Per-run summary table with the DESIGN §6.1 columns (one row per run)."""
     rows = []
     for i in range(len(table)):
+        run = jax.tree_util.tree_map(lambda x, i=i: x[i], record)
         mask = legs.parse_mask(table["amputated"].iloc[i])
-        dt = cfg.ctrl_dt * cfg.record_stride
-        s = gait.summarize(
-            record.swinging[i],
-            dt,
-            leg_mask=mask,
-            body_x=record.x[i],
-            stability_margin=record.stability_margin[i],
-            fell=record.fell[i],
-            diverged=bool(np.asarray(record.diverged[i]).any()),
-            transient=transient,
-        )
-        rows.append(s)
+        rows.append(summarize(run, cfg, leg_mask=mask, transient=transient))
     summary = pd.DataFrame(rows)
     out = table.copy()
     out.insert(1, "preset", preset)
     return pd.concat([out.reset_index(drop=True), summary.reset_index(drop=True)], axis=1)
+
+
+def sweep(
+    params: Params | str,
+    cfg: Config,
+    velocities,
+    *,
+    seeds: int = 1,
+    masks=None,
+    seed: int = 0,
+    transient: float | None = None,
+    chunk_size: int = 256,
+    progress: bool = True,
+) -> tuple[pd.DataFrame, Record]:
+    """Velocity × amputation × start-posture sweep in memory (``walknet_jax.sweep``).
+
+    :func:`grid`, :func:`run_batched` and :func:`summarize_record` in one call; for sweeps too
+    large for memory, resumable on disk, use ``sweep_engine.run_spec``.
+
+    Args:
+        params: base parameters of one hexapod, or a preset name (``presets.PRESETS``).
+        cfg: static configuration (body, duration, record stride).
+        velocities: (n_v,) commanded velocities, m/s.
+        seeds: start postures per (velocity, mask).
+        masks: optional list of (6,) presence masks (default: intact only).
+        seed: base seed of the start postures and of the rollout keys.
+        transient: seconds discarded before statistics (default :func:`default_transient`).
+        chunk_size: runs per compiled batch.
+        progress: show a progress bar.
+
+    Returns:
+        (summary DataFrame, one row per run: ``run, preset, velocity, seed, amputated`` and the
+        :func:`gait.summarize` columns; Record with a leading run axis, numpy arrays).
+    """
+    preset = ""
+    if isinstance(params, str):
+        preset, params = params, presets.get_preset(params)
+    batched, table = grid(params, velocities, seeds, masks, seed=seed)
+    record = run_batched(batched, cfg, chunk_size, progress, seed)
+    transient = default_transient(cfg.duration) if transient is None else transient
+    return summarize_record(record, cfg, table, preset, transient), record
+
+
+walknet_jax.callable_module(__name__)  # walknet_jax.sweep(...) calls sweep() above
