@@ -6,13 +6,16 @@ states every option's default (:class:`Parser`)."""
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import sys
+from io import StringIO
 from pathlib import Path
 
 import numpy as np
 
-from walknet_jax import presets, sweep_join
+from walknet_jax import cli_args, presets, sweep_join
+from walknet_jax.cli_args import UsageError
 from walknet_jax.sweep_records import HELP as RECORDS_HELP
 
 PRESET_HELP = (
@@ -51,6 +54,10 @@ class Parser(argparse.ArgumentParser):
     def __init__(self, *args, formatter_class=DefaultsFormatter, **kwargs):
         super().__init__(*args, formatter_class=formatter_class, **kwargs)
 
+    def error(self, message: str):
+        """A usage error: one line ``PROG: error: MESSAGE`` on stderr, exit status 2."""
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
 
 def _common(p: argparse.ArgumentParser, out_default: str) -> None:
     p.add_argument("--preset", default=None, choices=presets.PRESETS, help=PRESET_HELP)
@@ -63,10 +70,18 @@ def _common(p: argparse.ArgumentParser, out_default: str) -> None:
         help="Swing-net version (seed Sect. 3.1)",
     )
     p.add_argument(
-        "--duration", type=float, default=60.0, help="simulated seconds per run (default 60)"
+        "--duration",
+        type=cli_args.positive_seconds,
+        default=60.0,
+        help="simulated seconds per run (default 60)",
     )
     p.add_argument("--transient", type=float, default=None, help=TRANSIENT_HELP)
-    p.add_argument("--out", default=out_default, help=f"output directory (default {out_default})")
+    p.add_argument(
+        "--out",
+        type=cli_args.out_dir,
+        default=out_default,
+        help=f"output directory (default {out_default})",
+    )
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
 
 
@@ -74,11 +89,11 @@ def _config(args):
     from walknet_jax.types import Config
 
     if not np.isfinite(args.duration) or args.duration <= 0:
-        raise SystemExit(f"error: --duration must be > 0 s, got {args.duration}")
+        raise UsageError(f"argument --duration: must be > 0 s, got {args.duration}")
     if args.transient is None:
         args.transient = min(TRANSIENT_MAX, args.duration / 3.0)
     if args.transient < 0 or args.transient >= args.duration:
-        raise SystemExit(f"error: --transient must lie in [0, duration) s, got {args.transient}")
+        raise UsageError(f"argument --transient: must lie in [0, duration) s, got {args.transient}")
     return Config(body=args.body, swing_net=args.swing_net, duration=args.duration)
 
 
@@ -126,6 +141,10 @@ def cmd_run(args) -> int:
     from walknet_jax import io, plots, sweep
 
     cfg = _config(args)
+    try:
+        sweep.validate_velocities([args.velocity])
+    except ValueError as err:
+        raise UsageError(f"argument --velocity: {err}") from None
     params = presets.get_preset(args.preset)
     batched, table = sweep.grid(params, [args.velocity], 1, seed=args.seed)
     record = sweep.run_batched(batched, cfg, progress=not args.no_progress, seed=args.seed)
@@ -199,13 +218,16 @@ def _sweep(args, masks, name: str) -> int:
     from walknet_jax.sweep_spec import SpecError, SweepSpec
 
     cfg = _config(args)
+    spec = args.velocities
+    if spec is None:  # 16 velocities over the preset's documented range
+        lo, hi = presets.VELOCITY_RANGE[args.preset]
+        spec = f"{lo}:{hi}:16"
     try:
-        spec = args.velocities
-        if spec is None:  # 16 velocities over the preset's documented range
-            lo, hi = presets.VELOCITY_RANGE[args.preset]
-            spec = f"{lo}:{hi}:16"
         velocities = sweep.parse_values(spec)
         sweep.validate_velocities(velocities)
+    except ValueError as err:
+        raise UsageError(f"argument --velocities: {err}") from None
+    try:
         spec = SweepSpec(
             name=name,
             preset=args.preset,
@@ -220,7 +242,7 @@ def _sweep(args, masks, name: str) -> int:
             records=args.records,
         )
     except (ValueError, SpecError) as err:
-        raise SystemExit(f"error: {err}") from None
+        raise UsageError(str(err)) from None
     n_dev = len(jax.local_devices())
     args.chunk = -(-args.chunk // n_dev) * n_dev  # a multiple of the device count
     out = Path(args.out)
@@ -256,7 +278,7 @@ def cmd_sweep(args) -> int:
         try:
             masks = [legs.parse_mask(m) for m in args.masks.split(",")]
         except ValueError as err:
-            raise SystemExit(f"error: {err}") from None
+            raise UsageError(f"argument --masks: {err}") from None
     return _sweep(args, masks, "amputation")
 
 
@@ -275,9 +297,9 @@ def cmd_sweep_spec(args) -> int:
         if changes:
             spec = SweepSpec.from_dict(spec.to_dict() | changes)
     except (OSError, SpecError) as err:
-        raise SystemExit(f"error: {err}") from None
+        raise UsageError(f"argument file: {err}") from None
     if args.resume and not (out / sweep_engine.STORE).exists():
-        raise SystemExit(f"error: --resume: {out / sweep_engine.STORE} does not exist")
+        raise UsageError(f"argument --resume: {out / sweep_engine.STORE} does not exist")
     res = _run_engine(spec, out, args, replace_other=False)
     on = f" on {procs.count} processes ({procs.name}: {procs.mine[0]})" if procs.count > 1 else ""
     print(
@@ -291,12 +313,8 @@ def cmd_sweep_spec(args) -> int:
 def cmd_bench(args) -> int:
     from walknet_jax import benchmark
 
-    try:
-        batches = [int(b) for b in str(args.batch).split(",")]
-    except ValueError:
-        raise SystemExit(f"error: --batch must be an integer or a list a,b,c; got {args.batch!r}")
     results = []
-    for batch in batches:
+    for batch in args.batch:  # a list of batch sizes ≥ 1 (cli_args.batch_list)
         if args.body == "mjx":
             r = benchmark.mjx_throughput(batch, duration=args.duration, preset=args.preset)
         else:
@@ -319,9 +337,12 @@ def cmd_scenario(args) -> int:
             print(f"{sc.name:22s} [{sc.body}] {sc.summary}")
         return 0 if args.list else 2
     try:
-        scenarios.get(args.name)
+        # Loading the registry imports the MJX body; its notice that MJX's optional warp
+        # backend is absent is no part of a usage error's one line.
+        with contextlib.redirect_stderr(StringIO()):
+            scenarios.get(args.name)
     except KeyError as err:
-        raise SystemExit(f"error: {err.args[0]}")
+        raise UsageError(f"argument name: {err.args[0]}") from None
     out = Path(args.out or f"results/scenarios/{args.name}")
     result = scenarios.run(args.name, out, quick=args.quick)
     print(f"{result.name}: {'PASS' if result.passed else 'FAIL'} — {result.claim}")
@@ -336,7 +357,7 @@ def _stick_options(args) -> dict:
     options = {"n_seeds": args.noise_seeds, "hard_duration": args.hard_duration}
     options = {k: v for k, v in options.items() if v is not None}
     if options and args.target != "stick":
-        raise SystemExit("error: --noise-seeds and --hard-duration apply to --target stick only")
+        raise UsageError("argument --noise-seeds/--hard-duration: apply to --target stick only")
     return options
 
 
@@ -365,30 +386,22 @@ def cmd_fit(args) -> int:
     return 0
 
 
-def build_parser() -> argparse.ArgumentParser:
-    from walknet_jax import info, plot_cli, render_cli
-
-    parser = Parser(prog="walknet", description="Walknet stick-insect walking controller in JAX")
-    parser.add_argument("--version", action=info.VersionAction)
-    parser.add_argument("--cpu-devices", type=int, default=None, help=CPU_DEVICES_HELP)
-    parser.add_argument(
-        "--no-compile-cache",
-        action="store_true",
-        help="do not keep compiled programs on disk for the next run (default: keep them in "
-        "$WALKNET_COMPILE_CACHE or ~/.cache/walknet_jax/xla; compile_cache.py)",
-    )
-    sub = parser.add_subparsers(dest="command", required=True)
-
+def _add_run(sub) -> None:
     run = sub.add_parser(
         "run", help="one hexapod at one velocity: record, summary.json, footfall.png"
     )
     _common(run, "results/run")
     run.add_argument(
-        "--velocity", type=float, default=0.3, help="commanded velocity, m/s (default 0.3)"
+        "--velocity",
+        type=cli_args.finite_float,
+        default=0.3,
+        help="commanded velocity, m/s (default 0.3)",
     )
     run.add_argument("--seed", type=int, default=0, help="start-posture seed")
     run.set_defaults(func=cmd_run)
 
+
+def _add_sweep(sub) -> None:
     sw = sub.add_parser("sweep", help="batched sweeps: velocity, amputation")
     sw_sub = sw.add_subparsers(dest="kind", required=True)
     for kind, help_ in (
@@ -403,10 +416,18 @@ def build_parser() -> argparse.ArgumentParser:
             help="start:stop:count or a,b,c (m/s); default: 16 over the preset's range "
             "(tuned 0.05–0.75, seed2013 and hector2021 0.05–0.6)",
         )
-        p.add_argument("--seeds", type=int, default=4, help="start postures per configuration")
+        p.add_argument(
+            "--seeds",
+            type=cli_args.positive_int,
+            default=4,
+            help="start postures per configuration",
+        )
         p.add_argument("--seed", type=int, default=0, help="base seed")
         p.add_argument(
-            "--chunk", type=int, default=256, help="runs per compiled batch (default 256)"
+            "--chunk",
+            type=cli_args.positive_int,
+            default=256,
+            help="runs per compiled batch (default 256)",
         )
         p.add_argument("--records", default=None, help=RECORDS_HELP)
         if kind == "amputation":
@@ -414,7 +435,10 @@ def build_parser() -> argparse.ArgumentParser:
                 "--masks", default="all", help="'all' (22 masks, ≤ 2 legs) or L2,R3,L2+R3"
             )
         p.set_defaults(func=cmd_sweep)
+    _add_sweep_spec(sw_sub)
 
+
+def _add_sweep_spec(sw_sub) -> None:
     spec = sw_sub.add_parser(
         "spec",
         help="generic sweep from a JSON SweepSpec file (chunked, sharded, resumable)",
@@ -425,7 +449,9 @@ def build_parser() -> argparse.ArgumentParser:
         "(use another --out, or --overwrite).",
     )
     spec.add_argument("file", help="JSON spec file")
-    spec.add_argument("--out", default="results/spec", help="output directory")
+    spec.add_argument(
+        "--out", type=cli_args.out_dir, default="results/spec", help="output directory"
+    )
     spec.add_argument(
         "--preset",
         default=None,
@@ -433,7 +459,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="override the spec's preset (default: the spec's own, else "
         f"{presets.DEFAULT_PRESET!r})",
     )
-    spec.add_argument("--chunk", type=int, default=None, help="runs per batch (default: auto)")
+    spec.add_argument(
+        "--chunk",
+        type=cli_args.positive_int,
+        default=None,
+        help="runs per batch (default: auto)",
+    )
     spec.add_argument(
         "--records", default=None, help=RECORDS_HELP + "; overrides the spec's 'records'"
     )
@@ -445,22 +476,39 @@ def build_parser() -> argparse.ArgumentParser:
     sweep_join.add_arguments(spec)  # --processes, --coordinator, … (docs/multiprocess.md)
     spec.set_defaults(func=cmd_sweep_spec)
 
+
+def _add_bench(sub) -> None:
     bench = sub.add_parser(
         "bench", help="closed-loop throughput (kinematic; mjx also times bare mjx.step)"
     )
     bench.add_argument("--body", default="kinematic", choices=("kinematic", "mjx"), help="body")
-    bench.add_argument("--batch", default="4096", help="configurations per batch, or a,b,c")
+    bench.add_argument(
+        "--batch",
+        type=cli_args.batch_list,
+        default="4096",
+        help="configurations per batch, or a,b,c",
+    )
     bench.add_argument(
         "--plot", default=None, help="write a throughput-vs-batch PNG here (default: no plot)"
     )
     bench.add_argument(
-        "--duration", type=float, default=2.0, help="simulated seconds per timing run"
+        "--duration",
+        type=cli_args.positive_seconds,
+        default=2.0,
+        help="simulated seconds per timing run",
     )
     bench.add_argument("--preset", default=None, choices=presets.PRESETS, help=PRESET_HELP)
     bench.add_argument("--json", action="store_true", help="print one JSON object")
-    bench.add_argument("--cpu-devices", type=int, default=argparse.SUPPRESS, help=CPU_DEVICES_HELP)
+    bench.add_argument(
+        "--cpu-devices",
+        type=cli_args.positive_int,
+        default=argparse.SUPPRESS,
+        help=CPU_DEVICES_HELP,
+    )
     bench.set_defaults(func=cmd_bench)
 
+
+def _add_fit(sub) -> None:
     fit = sub.add_parser(
         "fit",
         help="fit parameters to synthetic, fly or stick-insect targets (docs/design.md §7)",
@@ -473,9 +521,12 @@ def build_parser() -> argparse.ArgumentParser:
         "before_after.png.",
     )
     fit.add_argument("--target", required=True, choices=("synthetic", "fly", "stick"))
-    fit.add_argument("--out", default="results/fit", help="output directory")
-    fit.add_argument("--steps", type=int, default=120, help="optimiser steps (default 120)")
-    fit.add_argument("--starts", type=int, default=8, help="random starts, vmapped (default 8)")
+    fit.add_argument("--out", type=cli_args.out_dir, default="results/fit", help="output directory")
+    positive = cli_args.positive_int
+    fit.add_argument("--steps", type=positive, default=120, help="optimiser steps (default 120)")
+    fit.add_argument(
+        "--starts", type=positive, default=8, help="random starts, vmapped (default 8)"
+    )
     fit.add_argument(
         "--grad",
         default=None,
@@ -485,36 +536,43 @@ def build_parser() -> argparse.ArgumentParser:
         "(0.6 s windows), 'es' for fly and stick",
     )
     fit.add_argument("--seed", type=int, default=0, help="seed of starts and ES perturbations")
+    _add_fit_hard_stage(fit)
+    fit.add_argument("--no-progress", action="store_true", help="hide the progress line")
+    fit.set_defaults(func=cmd_fit)
+
+
+def _add_fit_hard_stage(fit: argparse.ArgumentParser) -> None:
+    """``walknet fit`` options of the hard-controller (CMA-ES) stage."""
     fit.add_argument(
         "--hard-generations",
-        type=int,
+        type=cli_args.non_negative_int,
         default=40,
         help="CMA-ES generations per start of the hard-controller stage (fly, stick; 0: none; "
         "default 40)",
     )
     fit.add_argument(
         "--hard-random",
-        type=int,
+        type=cli_args.non_negative_int,
         default=0,
         help="extra random starts of the hard stage (besides the 2 best relaxed ones and the "
         "preset; default 0)",
     )
     fit.add_argument(
         "--noise-seeds",
-        type=int,
+        type=cli_args.positive_int,
         default=None,
         help="stick: PEP-jitter noise seeds per hard-loss evaluation (and as many other seeds "
         "for the validation; default 8; a GPU affords 64)",
     )
     fit.add_argument(
         "--hard-duration",
-        type=float,
+        type=cli_args.positive_seconds,
         default=None,
         help="stick: simulated seconds per hard-loss run (default 30)",
     )
-    fit.add_argument("--no-progress", action="store_true", help="hide the progress line")
-    fit.set_defaults(func=cmd_fit)
 
+
+def _add_scenario(sub) -> None:
     sc = sub.add_parser(
         "scenario",
         help="the seed's Section-4 behaviours: backward, standing, curve, disturbances, …",
@@ -523,9 +581,34 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sc.add_argument("name", nargs="?", help="scenario name (see --list)")
     sc.add_argument("--list", action="store_true", help="list the scenarios and exit")
-    sc.add_argument("--out", default=None, help="output directory (default results/scenarios/NAME)")
+    sc.add_argument(
+        "--out",
+        type=cli_args.out_dir,
+        default=None,
+        help="output directory (default results/scenarios/NAME)",
+    )
     sc.add_argument("--quick", action="store_true", help="the small version the tests run")
     sc.set_defaults(func=cmd_scenario)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``walknet`` parser: global options, then one builder per subcommand."""
+    from walknet_jax import info, plot_cli, render_cli
+
+    parser = Parser(prog="walknet", description="Walknet stick-insect walking controller in JAX")
+    parser.add_argument("--version", action=info.VersionAction)
+    parser.add_argument(
+        "--cpu-devices", type=cli_args.positive_int, default=None, help=CPU_DEVICES_HELP
+    )
+    parser.add_argument(
+        "--no-compile-cache",
+        action="store_true",
+        help="do not keep compiled programs on disk for the next run (default: keep them in "
+        "$WALKNET_COMPILE_CACHE or ~/.cache/walknet_jax/xla; compile_cache.py)",
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+    for add in (_add_run, _add_sweep, _add_bench, _add_fit, _add_scenario):
+        add(sub)
     info.add_parser(sub)
     plot_cli.add_parser(sub)
     render_cli.add_parser(sub)
@@ -547,7 +630,14 @@ def main(argv: list[str] | None = None) -> int:
             compile_cache.enable()
     if args.func in (cmd_run, cmd_sweep, cmd_bench) and args.preset is None:
         args.preset = MJX_PRESET if args.body == "mjx" else presets.DEFAULT_PRESET
-    return args.func(args)
+    try:
+        return args.func(args)
+    except UsageError as err:
+        prog = " ".join(
+            ["walknet", args.command] + ([args.kind] if args.command == "sweep" else [])
+        )
+        print(f"{prog}: error: {err}", file=sys.stderr, flush=True)
+        raise
 
 
 if __name__ == "__main__":
