@@ -281,14 +281,14 @@ def test_stick_noise_sample_options():
 
 
 def test_stick_heldout_summary_mean_se_and_verdict():
-    """``sweeps/stick_heldout.py``: mean, standard error and seed SD per Dürr group, and the
-    in-range verdict judged on the mean over seeds."""
+    """``sweeps/research/stick_heldout.py``: mean, standard error and seed SD per Dürr group,
+    and the in-range verdict judged on the mean over seeds."""
     import importlib.util
     from pathlib import Path
 
     from walknet_jax import fit_targets
 
-    path = Path(__file__).resolve().parents[1] / "sweeps" / "stick_heldout.py"
+    path = Path(__file__).resolve().parents[1] / "sweeps" / "research" / "stick_heldout.py"
     spec = importlib.util.spec_from_file_location("stick_heldout", path)
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)

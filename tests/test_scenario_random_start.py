@@ -139,11 +139,11 @@ def test_wilson_interval_hand_values():
 
 
 def _search_module():
-    """``sweeps/random_start_search.py`` (a script, loaded by path)."""
+    """``sweeps/research/random_start_search.py`` (a script, loaded by path)."""
     import importlib.util
     from pathlib import Path
 
-    path = Path(__file__).resolve().parents[1] / "sweeps" / "random_start_search.py"
+    path = Path(__file__).resolve().parents[1] / "sweeps" / "research" / "random_start_search.py"
     spec = importlib.util.spec_from_file_location("random_start_search", path)
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)

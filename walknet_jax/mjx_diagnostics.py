@@ -7,8 +7,8 @@ the foot loads and contacts, the swing states, the servo torques and the servo l
 angle). :func:`analyse` reduces each run to numbers: did it fall, when did the unstable spell
 that ended in the fall begin, which legs were swinging then, how far was the CoM outside the
 support polygon, how large were torques (saturation), height error and tilt at that moment, and
-how fast did it walk (propulsion). ``sweeps/mjx_amputation_analysis.py`` runs it for intact and
-hind-leg amputees, with and without the posture adaptation of ``posture.py``.
+how fast did it walk (propulsion). ``sweeps/research/mjx_amputation_analysis.py`` runs it for
+intact and hind-leg amputees, with and without the posture adaptation of ``posture.py``.
 """
 
 from __future__ import annotations

@@ -264,8 +264,8 @@ def tuned(velocity: float = 0.3) -> T.Params:
       0.67, reference notes §1.7); velocities 0.05–0.75 m/s.
 
     The rule-2 change came from a search scored exactly as ``tests/test_continuum.py`` scores a
-    preset (``sweeps/tune_continuum.py``, start postures of seed 0) and was validated on two
-    independent sets of start postures (seeds 1 and 2).
+    preset (``sweeps/research/tune_continuum.py``, start postures of seed 0) and was validated on
+    two independent sets of start postures (seeds 1 and 2).
     """
     params = _tuned_2013(velocity)
     r2 = np.where(legs.IPSI_POST_TO_ANT > 0, 0.14, np.asarray(params.rules.r2_shift))
@@ -282,7 +282,7 @@ def tuned_coupled(velocity: float = 0.3) -> T.Params:
     73 % of runs (scenario ``random-start``): its rules act as narrow captures, and the left-right
     phase has almost no restoring force near anti-phase. Six changes: four from the literature
     or the public Hector code, two (the rule-3 window, contralateral rule 2) widened beyond any
-    source by ``sweeps/random_start_levers.py`` (scored on random starts, validated on
+    source by ``sweeps/research/random_start_levers.py`` (scored on random starts, validated on
     independent draws with every ``tests/test_continuum.py`` check):
 
     * rule 1 between every intrasegmental pair, the middle legs too (−0.13 m while the partner

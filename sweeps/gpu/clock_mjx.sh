@@ -36,7 +36,7 @@ fi
     timeout 300 python3 -m walknet_jax.cli sweep velocity --body mjx --preset tuned_mjx \
         --no-progress --out "$WORK/mjx_continuum" "${CONT[@]}"
     echo "== before (results/mjx_continuum, float clock) / after"
-    timeout 60 python3 sweeps/continuum_reference.py \
+    timeout 60 python3 sweeps/research/continuum_reference.py \
         --summaries "float_clock=results/mjx_continuum/summary.csv,step_clock=$WORK/mjx_continuum/summary.csv" \
         --table "$WORK/mjx_continuum_before_after.md"
     for preset in tuned hector2021; do

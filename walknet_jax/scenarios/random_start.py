@@ -39,7 +39,7 @@ for a few cycles. 49 of its 50 misses converge at step 6 or 7 (one at 13). About
 starts are flagged as falls in their first half second (most legs at or beyond their PEP lift
 together); they walk on and most converge in time.
 
-How ``tuned_coupled`` was found (``sweeps/random_start_levers.py``, 2026-12-14, CPU;
+How ``tuned_coupled`` was found (``sweeps/research/random_start_levers.py``, 2026-12-14, CPU;
 ``results/scenarios/random-start/levers_coupled_cpu.json``): on the best point of the earlier
 scan (96.3 %, below), rule 1 between the middle legs (Cruse et al. 1995: rules 1 and 2 act
 between every intrasegmental pair) raised convergence to 97.5-99.0 % on these draws, and a wider
@@ -50,7 +50,7 @@ disturbances back within 3 steps (``tuned``: 72). Kept out: contralateral rule 3
 (τ 15 ms: 99.2-99.7 %, but the tripod's TCS drops to 0.68 < 0.7 and only 62-70 disturbances
 recover), a window of 0.08-0.1 m (no better).
 
-Nothing near ``tuned_coupled`` does better (``sweeps/random_start_search.py``, 2026-12-14;
+Nothing near ``tuned_coupled`` does better (``sweeps/research/random_start_search.py``, 2026-12-14;
 ``results/scenarios/random-start/search.json``). Scrambled Sobol samples moved 14 coordination
 constants at once (rule 1's six edge groups, rule 2's ipsilateral and contralateral shifts, its
 start and length, rule 3's ipsilateral window and shift, the minimum swing, the legs' motivation
@@ -64,7 +64,7 @@ their own window, timed at the anti-phase lift-off (start ``a − b·v`` s, ``--
 not help either: 78-98.9 % against 98.95 % on the same 4,000 draws.
 
 Earlier scans, on ``tuned``. Coupling strength alone does not close the gap:
-``sweeps/random_start_scan.py`` (H200, 2026-12-13;
+``sweeps/research/random_start_scan.py`` (H200, 2026-12-13;
 ``results/scenarios/random-start/contra_scan.json``) scaled the contralateral shifts of rules 1,
 2 and 3 by 0–3 and rule 2's ipsilateral shift by 0.7 or 1 (128 variants × 256 of these starts):
 42–82 % within 5 steps, best with rule 3 contralateral off and rule 2 contralateral doubled
@@ -72,7 +72,7 @@ Earlier scans, on ``tuned``. Coupling strength alone does not close the gap:
 Slow runs sit for many steps in a period-2 pattern (the left–right phase alternating by
 0.2–0.3 cycles from one L1 step to the next) or drift slowly (≈ 0.01 cycle per step).
 
-What makes them slow (``sweeps/random_start_levers.py``, 2026-12-14, H200 and CPU;
+What makes them slow (``sweeps/research/random_start_levers.py``, 2026-12-14, H200 and CPU;
 ``results/scenarios/random-start/levers_*.json``; the PEP-threshold shift at every lift-off
 says which rule triggered it): the rules act only as captures. In the stable pattern every
 middle and hind lift-off is triggered by the ipsilateral rule 2/3 shift (99–100 %); in the slow

@@ -1,11 +1,11 @@
-"""Per-fusion CPU profile of the kinematic closed loop (issue 7): which XLA thunks take the time.
+"""Per-fusion CPU profile of the kinematic closed loop: which XLA thunks take the time.
 
 Compiles ``rollout_batch`` at one batch size, runs it once under ``jax.profiler`` and prints the
 thunks (fusions, dots, loops) by total time per control step, each with its output shape, the
 JAX op it comes from and the main HLO ops fused into it. Times under the profiler are inflated;
 read the shares, not the absolute numbers.
 
-Usage: python sweeps/profile_kinematic.py [--batch 4096] [--steps 20] [--top 40]
+Usage: python sweeps/research/profile_kinematic.py [--batch 4096] [--steps 20] [--top 40]
 """
 
 import argparse

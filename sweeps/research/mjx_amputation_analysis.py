@@ -17,7 +17,7 @@ it was before the adaptation), and writes to ``--out`` (default ``results/mjx_am
 
 CPU (2 cores, shared), default sizes: about 10 min::
 
-    nice -n 10 python sweeps/mjx_amputation_analysis.py
+    nice -n 10 python sweeps/research/mjx_amputation_analysis.py
 """
 
 from __future__ import annotations
@@ -275,7 +275,7 @@ def main(argv=None) -> int:
         ["git", "rev-parse", "HEAD"], check=False, capture_output=True, text=True
     ).stdout
     doc["provenance"] = {
-        "script": "sweeps/mjx_amputation_analysis.py",
+        "script": "sweeps/research/mjx_amputation_analysis.py",
         "args": vars(args),
         "preset": PRESET,
         "date": datetime.date.today().isoformat(),

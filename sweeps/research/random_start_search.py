@@ -1,4 +1,4 @@
-"""Random-start convergence: a quasi-random search around ``tuned_coupled`` (issue 8, scenario 5).
+"""Random-start convergence: a quasi-random search around ``tuned_coupled`` (random-start scenario).
 
 ``tuned_coupled`` reaches its stable pattern within 5 L1 steps from 98.75 % of the scenario's
 random starts (claim: ≥ 99 %). The failing 1.25 % nearly all converge at step 6 or 7: one leg
@@ -32,10 +32,10 @@ swing held one step more (here ``BASE``: 0.06 s and 0.21 s, the same steps).
 
 Usage (H100, 2026-12-14: 513 variants × 2,000 runs in 171 s, 10 validated in 56 s more; on this
 project's 2-core CPU 65 × 1,000 take about 9 min):
-    python sweeps/random_start_search.py --variants 512 --runs 2000 --spread 0.35 --top 10 \
+    python sweeps/research/random_start_search.py --variants 512 --runs 2000 --spread 0.35 --top 10 \
         --out search.json
-    python sweeps/random_start_search.py --contra-r2 "0.46,0.46,0.05;0.3,0.2,0.1" --out p.json
-    python sweeps/random_start_search.py --rescore search.json:0,321 --seeds 13,14 --out r.json
+    python sweeps/research/random_start_search.py --contra-r2 "0.46,0.46,0.05;0.3,0.2,0.1" --out p.json
+    python sweeps/research/random_start_search.py --rescore search.json:0,321 --seeds 13,14 --out r.json
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Held-out check of a stick-insect fit on many noise seeds (issue 5): Dürr efficacies ± SE.
+"""Held-out check of a stick-insect fit on many noise seeds: Dürr efficacies ± SE.
 
 The fitted controller is stochastic (PEP jitter, ``pep.jitter``), so its coupling efficacies are
 estimates from finite runs. ``walknet fit --target stick`` checks its result on 10 unseen seeds
@@ -9,7 +9,7 @@ deviation, and whether the mean lies inside the Dürr (2005) range — the expec
 statistic rather than one sample of it. A GPU runs 256 seeds × 60 s in seconds.
 
 Usage:
-    python sweeps/stick_heldout.py results/fit/stick/fit.json [more fit.json] \
+    python sweeps/research/stick_heldout.py results/fit/stick/fit.json [more fit.json] \
         --seeds 256 --duration 60 --out results/fit/stick/heldout_wide.json
 """
 

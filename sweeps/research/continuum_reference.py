@@ -1,13 +1,13 @@
-"""Reference gait continuum of each preset on the kinematic body (issue 2; README numbers).
+"""Reference gait continuum of each preset on the kinematic body (the README's continuum table).
 
 For every preset: 16 velocities over its range × 4 start postures × 60 s (first 10 s discarded).
 Writes ``results/continuum/<preset>/summary.csv`` and figures, and
 ``results/continuum/presets.md``: the acceptance numbers of all presets side by side.
 
 Usage:
-    python sweeps/continuum_reference.py [--presets seed2013,tuned,tuned_coupled,hector2021]
+    python sweeps/research/continuum_reference.py [--presets seed2013,tuned,tuned_coupled,hector2021]
         [--out DIR]
-    python sweeps/continuum_reference.py --summaries NAME=summary.csv,NAME=summary.csv \
+    python sweeps/research/continuum_reference.py --summaries NAME=summary.csv,NAME=summary.csv \
         [--table FILE]     # only tabulate existing 16-velocity summaries (e.g. MJX runs)
 """
 

@@ -1,4 +1,4 @@
-"""Random-start convergence vs the timing and gating levers of the rules (issue 8, scenarios 4-5).
+"""Random-start convergence vs the timing and gating levers of the rules (disturbance and random-start scenarios).
 
 ``random_start_scan.py`` scaled the contralateral coupling strength; this scan varies the
 *timing* and gating constants that the seed, DESIGN §4.3 or the reference notes leave open or
@@ -28,8 +28,8 @@ PEP-threshold shift at every lift-off (``<out>.diag.npz``: which rule triggered 
 Results: ``results/scenarios/random-start/levers_*.json``.
 
 Usage (GPU, or one CPU core: the kinematic body runs 256 starts × 30 s in ≈ 6 s there):
-    python sweeps/random_start_levers.py --runs 512 --out levers.json [--disturbance]
-    python sweeps/random_start_levers.py --runs 256 --variants grid --no-continuum --out g.json
+    python sweeps/research/random_start_levers.py --runs 512 --out levers.json [--disturbance]
+    python sweeps/research/random_start_levers.py --runs 256 --variants grid --no-continuum --out g.json
 """
 
 from __future__ import annotations

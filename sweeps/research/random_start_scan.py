@@ -1,4 +1,4 @@
-"""Random-start convergence vs contralateral coupling strength (issue 8 scenario 5, a GPU scan).
+"""Random-start convergence vs contralateral coupling strength (random-start scenario, a GPU scan).
 
 ``tuned`` converges from random leg configurations to its stable pattern within 5 L1 steps in
 ~73 % of the runs (``walknet scenario random-start``), the slow part being the phase between the
@@ -11,7 +11,7 @@ scored with the scenario's own ``pattern.steps_to_convergence``. Host analysis r
 pool (spawned: JAX is multithreaded).
 
 Usage (one GPU call, ~1 min on an H200 for 128 variants × 256 runs):
-    python sweeps/random_start_scan.py --runs 256 --out results/scenarios/random-start/contra_scan.json
+    python sweeps/research/random_start_scan.py --runs 256 --out results/scenarios/random-start/contra_scan.json
 """
 
 from __future__ import annotations
