@@ -1,4 +1,4 @@
-"""Kinematic-body closed-loop throughput over batch sizes (issue 2: batch 1, 256, 4096).
+"""Kinematic-body closed-loop throughput over batch sizes (default batches 1, 256, 4096).
 
 Usage: python sweeps/benchmark_kinematic.py [--batches 1,256,4096] [--duration 2] [--json FILE]
        [--cpu-devices N]

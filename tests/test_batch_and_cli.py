@@ -236,7 +236,7 @@ def test_cli_bench_prints_one_json_object(capsys, tmp_path):
     assert (tmp_path / "bench.png").exists()
 
 
-def test_cli_scenario_list_names_every_behaviour_of_issue_8(capsys):
+def test_cli_scenario_list_names_every_behaviour_of_section_4(capsys):
     from walknet_jax import scenarios
 
     assert cli.main(["scenario", "--list"]) == 0

@@ -1,4 +1,4 @@
-"""The gait continuum emerges on the kinematic body from velocity alone (seed Sect. 4, issue 2).
+"""The gait continuum emerges on the kinematic body from velocity alone (seed Sect. 4).
 
 16 velocities over the preset's range × 4 random start postures × 60 s, first 10 s discarded:
 wave at the slowest velocity, tetrapod in the middle, tripod at the fastest; period falls with

@@ -1,4 +1,4 @@
-"""MJX body: model, sensing, load, amputation as data, divergence guard (issue 3; CPU, small).
+"""MJX body: model, sensing, load, amputation as data, divergence guard (CPU, small).
 
 One batch of configurations is compiled once per module and serves most tests: the 22 masks with
 ≤ 2 amputated legs, one configuration poisoned with a NaN force, one with an extra downward

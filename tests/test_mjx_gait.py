@@ -1,4 +1,4 @@
-"""The gait continuum on the MJX physics body (issue 3; small CPU version).
+"""The gait continuum on the MJX physics body (small CPU version).
 
 Preset ``tuned_mjx`` (``tuned`` without the kinematic body model's speed coupling), slowest and
 fastest velocity of its range (0.05 and 0.75 m/s) × 4 start postures (``sweep.start_phases``,

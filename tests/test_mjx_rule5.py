@@ -1,4 +1,4 @@
-"""Rule 5 on the MJX body: loading one leg prolongs its stance (issue 3; seed Sect. 3.1–3.2).
+"""Rule 5 on the MJX body: loading one leg prolongs its stance (seed Sect. 3.1–3.2).
 
 "Increased load shifts the PEP to the rear" (Schilling et al. 2007, seed Sect. 3.1): an extra
 downward force of 120 N on the L2 coxa (``xfrc_applied``; body weight 116 N) while the hexapod

@@ -1,4 +1,4 @@
-"""Notebooks (issue 6): the widget callbacks of ``notebook_widgets`` called directly, then every
+"""Notebooks: the widget callbacks of ``notebook_widgets`` called directly, then every
 notebook in ``notebooks/`` executed top-to-bottom in smoke mode (jupytext → nbformat → nbclient
 on a Jupyter kernel of this interpreter; as a plain script when no kernel can be had), checking
 that it saved its figures and showed them inline.
@@ -178,7 +178,7 @@ def kernel_env(tmp_path_factory):
 def _sliced(get_msg, step: float = 0.5):
     """``get_msg`` that waits in short polls: a message that arrives while nbclient handles
     widget comm traffic is otherwise sometimes not woken up for, and the cell hangs until its
-    timeout (nbclient issue #312); a fresh poll finds it."""
+    timeout (jupyter/nbclient#312); a fresh poll finds it."""
 
     async def get(timeout=None):
         deadline = None if timeout is None else time.monotonic() + timeout

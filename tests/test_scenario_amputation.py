@@ -1,4 +1,4 @@
-"""Scenario ``amputation`` (issue 8 scenario 6): ≤ 2 legs removed and the middle-leg influence.
+"""Scenario ``amputation`` : ≤ 2 legs removed and the middle-leg influence.
 
 Quick version: the 22 masks of ``legs.all_masks(2)`` at 0.3 and 0.6 m/s (one start posture, 20
 s) and the L2 / R2 amputees with and without the middle-leg influence (``rules.gain[5]``).

@@ -1,4 +1,4 @@
-"""Scenario ``backward`` (issue 8.1): backward walking with Swing-nets 2 and 3 (seed Sect. 3.1,
+"""Scenario ``backward``: backward walking with Swing-nets 2 and 3 (seed Sect. 3.1,
 4.2), the mirrored backward rules, and the forward → backward switch of the fw/bw units."""
 
 import jax.numpy as jnp

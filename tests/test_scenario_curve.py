@@ -1,4 +1,4 @@
-"""Scenario ``curve`` (issue 8.3): curve walking with the kinematic body model (seed Sect. 3.1)
+"""Scenario ``curve``: curve walking with the kinematic body model (seed Sect. 3.1)
 and rule 4 gated off through its channel units (seed Sect. 3.3, 4)."""
 
 import itertools

@@ -1,4 +1,4 @@
-"""Searching in a pit and the levator reflex at a bar on the MJX body (issue 8, seed Sect. 4.2).
+"""Searching in a pit and the levator reflex at a bar on the MJX body (seed Sect. 4.2).
 
 The scenarios of ``walknet_jax/scenarios/searching.py`` in their quick versions: one compiled
 batch of two runs (reflex off / on) per terrain, each about 50 s with its compilation on the

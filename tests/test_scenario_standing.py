@@ -1,4 +1,4 @@
-"""Scenario ``standing`` (issue 8.2): the walk/stand units stop and restart walking (seed Sect.
+"""Scenario ``standing``: the walk/stand units stop and restart walking (seed Sect.
 3.3, 4; DESIGN §4.4). ``test_standing.py`` covers standing from the start posture (v = 0)."""
 
 import pytest

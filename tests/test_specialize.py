@@ -1,4 +1,4 @@
-"""Static specialisation (issue 7): sparse channels, sparse motivation network, rule 6 and the
+"""Static specialisation: sparse channels, sparse motivation network, rule 6 and the
 swing reflexes compiled out — the same Records as the dense, fully general controller."""
 
 import jax

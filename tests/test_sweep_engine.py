@@ -1,4 +1,4 @@
-"""Sweep engine (issue 4): chunk / device invariance, compile once, SIGKILL + resume, validation
+"""Sweep engine: chunk / device invariance, compile once, SIGKILL + resume, validation
 before compilation, divergence flag. CPU, 1 s runs; the 4-device and SIGKILL parts run in
 subprocesses (XLA's host device count must be set before jax starts)."""
 

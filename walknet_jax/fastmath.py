@@ -1,4 +1,4 @@
-"""Vectorisable float32 ``atan2`` and ``arccos`` for the CPU hot path (issue 7).
+"""Vectorisable float32 ``atan2`` and ``arccos`` for the CPU hot path of the kinematic closed loop.
 
 XLA's CPU backend evaluates ``atan2`` (and ``arccos``, which lowers to it) element by element
 at 20–30 ns each (its ``sin`` / ``cos`` are already vectorised polynomials), which made the

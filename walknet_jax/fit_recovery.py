@@ -1,4 +1,4 @@
-"""Parameter recovery of rule parameters (DESIGN §7, issue 5): trajectory data, short windows.
+"""Parameter recovery of rule parameters (DESIGN §7): trajectory data, short windows.
 
 Gait statistics (period, phases, durations) are piecewise constant and chaotic in the rule
 parameters: ±2 % of a rule gain switches the relaxed gait to another phase pattern and moves

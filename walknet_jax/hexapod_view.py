@@ -1,4 +1,4 @@
-"""The walking hexapod of notebook 04 (issue 6): posture trajectories and stick figures.
+"""The walking hexapod of notebook 04: posture trajectories and stick figures.
 
 ``trajectory`` records the whole posture (root pose + 18 joint angles) of a closed-loop run at
 every control step, for either body; ``draw_hexapod``, ``frame_view``, ``filmstrip`` and

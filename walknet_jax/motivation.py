@@ -148,7 +148,8 @@ def update(
     n = activation.shape[-1]
     if constant:
         # One product with a constant matrix: under vmap a single matrix product over the
-        # batch instead of per-configuration gathers and sums (issue 7).
+        # batch instead of per-configuration gathers and sums (CPU throughput,
+        # results/benchmarks.md).
         w = constant_matrix(connections, constant, n)
         recurrent = jnp.dot(jnp.asarray(w), o, precision=jax.lax.Precision.HIGHEST)
     elif connections:

@@ -1,4 +1,4 @@
-"""Callbacks of the notebooks in ``notebooks/`` (issue 6): plain functions that build figures.
+"""Callbacks of the notebooks in ``notebooks/``: plain functions that build figures.
 
 Each notebook wires these functions to ipywidgets (sliders, check boxes); tests call them
 directly. Nothing here imports ipywidgets, so the module works in scripts and under pytest.

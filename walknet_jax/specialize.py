@@ -1,4 +1,4 @@
-"""Static specialisation of a ``Config`` to concrete ``Params`` (issue 7: kinematic throughput).
+"""Static specialisation of a ``Config`` to concrete ``Params`` (kinematic throughput).
 
 Parts of the controller cost every step whether or not they can act:
 

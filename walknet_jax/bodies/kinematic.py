@@ -160,7 +160,7 @@ def supports_origin(foot_x: jnp.ndarray, foot_y: jnp.ndarray, contact: jnp.ndarr
     (Carathéodory), and the origin lies in the closed triangle (a, b, c) when the cross products
     a × b, b × c, c × a share a sign. 15 cross products and 20 triangles of (batch,) columns:
     on a CPU batch of 4,096 the margin (then a (6, 6, 6) hull-edge test) in every step cost
-    14 % of a kinematic control step, this test ~1 % (issue 7, ``results/benchmarks.md``); the
+    14 % of a kinematic control step, this test ~1 % (``results/benchmarks.md``); the
     margin itself is computed for the records only. The two can disagree only where the origin is
     within float rounding (~1e-7 m) or ``HULL_TOLERANCE`` of the polygon's boundary
     (``tests/test_kinematics.py``).

@@ -35,7 +35,7 @@ the foot geom's ``geom_margin`` to −1 km in a per-configuration copy of the mo
 ``advance`` (``model.replace``), so an amputated leg carries exactly zero ground force and every
 mask runs in one compiled program.
 
-Divergence guard (issue 3 item 5): if after a control step any ``qpos``/``qvel`` is non-finite or
+Divergence guard: if after a control step any ``qpos``/``qvel`` is non-finite or
 a velocity exceeds ``DIVERGED_VELOCITY``, the configuration is frozen at its last finite state and
 ``diverged`` is set (sticky); other configurations of a batch are unaffected.
 """

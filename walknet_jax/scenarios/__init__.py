@@ -1,4 +1,4 @@
-"""The behaviours of the seed's Section 4 as a scenario library (issue 8).
+"""The behaviours of the seed's Section 4 as a scenario library.
 
 A scenario is one behaviour the seed claims for Walknet (backward walking, standing, curve
 walking, disturbances, random starts, amputation, rule 6, searching …). Each lives in its own
@@ -18,7 +18,7 @@ import json
 from collections.abc import Callable
 from pathlib import Path
 
-#: Modules of this package that define scenarios, in the order of issue 8's list.
+#: Modules of this package that define scenarios, in the order ``walknet scenario --list`` uses.
 SCENARIO_MODULES = (
     "backward",
     "standing",

@@ -1,4 +1,4 @@
-"""Amputation of up to two legs and the middle-leg influence (issue 8 scenario 6, seed Sect. 4.2).
+"""Amputation of up to two legs and the middle-leg influence (seed Sect. 4.2).
 
 Seed Sect. 4.2: "Walknet is able to overcome the loss of up to two legs … Only in the case of the
 loss of a middle leg, the introduction of a new coordinating influence connecting hind and front

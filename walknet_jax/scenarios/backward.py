@@ -1,4 +1,4 @@
-"""Backward walking (issue 8, scenario 1; seed Sect. 3.1, 3.3 and 4.2).
+"""Backward walking (seed Sect. 3.1, 3.3 and 4.2).
 
 Seed: "Both Swing-net 2 and Swing-net 3 can be used for forward and backward walking by simply
 using different AEP and PEP memories" (Sect. 3.1); the forward/backward motivation units select

@@ -1,4 +1,4 @@
-"""Curve walking (issue 8, scenario 3; seed Sect. 3.1, 3.3 and 4; DESIGN §4.4).
+"""Curve walking (seed Sect. 3.1, 3.3 and 4; DESIGN §4.4).
 
 Seed: the kinematic body model "allows for easy control of curve walking" (Sect. 3.1, Schilling
 et al. 2012); targeting, i.e. rule 4, "seems to be switched off during curve walking" (Dürr

@@ -1,6 +1,6 @@
 """Step-by-step coordination pattern of a swing record: when is a pattern "stable" or "recovered"?
 
-Shared by the disturbance and random-start scenarios (issue 8, seed Sect. 4: "stable reactions to
+Shared by the disturbance and random-start scenarios (seed Sect. 4: "stable reactions to
 various disturbances during stance or swing, converging to a stable walking pattern when
 starting from arbitrary leg configurations"). Host-side numpy on one record at a time.
 

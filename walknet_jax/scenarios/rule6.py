@@ -1,4 +1,4 @@
-"""Rule 6, the treading-on-tarsus reflex, forward and backward (issue 8 scenario 7, seed Sect. 4.2).
+"""Rule 6, the treading-on-tarsus reflex, forward and backward (seed Sect. 4.2).
 
 Seed Sect. 4.2 (Graham 1979; Schmitz and Hassfeld 1989): when a middle leg ends its swing on the
 tarsus of the ipsilateral front leg, it "performs a short back step"; in backward walking the

@@ -1,4 +1,4 @@
-"""Standing ↔ walking (issue 8, scenario 2; seed Sect. 3.3, Fig. 4 and DESIGN §4.4).
+"""Standing ↔ walking (seed Sect. 3.3, Fig. 4 and DESIGN §4.4).
 
 Seed: the walk and stand motivation units form a winner-take-all pair that selects "the overall
 behavior like walking or standing still" (Sect. 3.3); while standing, "legs support the body
