@@ -320,7 +320,7 @@ def r3c_segment(front, middle, hind):
     return lambda p: _rules(p, r3_shift=p.rules.r3_shift * (1.0 - CONTRA) + contra)
 
 
-#: Contralateral coupling near anti-phase (session of 2026-12-14): in ``BEST``'s slow rest the
+#: Contralateral coupling near anti-phase (scans of 2026-12-14): in ``BEST``'s slow rest the
 #: whole right side sits 0.05-0.12 cycles off its final phase and drifts back at 0.01-0.04
 #: cycles per step, i.e. left-right coupling is nearly neutral over a band around anti-phase.
 #: Probes: contralateral rule 3 kept at every speed (seed) with larger displacements or window,
