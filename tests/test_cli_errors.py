@@ -46,6 +46,7 @@ BAD = [
     (["run", "--velocity", "nan"], "--velocity"),
     (["run", "--velocity", "5"], "--velocity"),
     (["run", "--duration", "5", "--transient", "6"], "--transient"),
+    (["sweep", "velocity", "--transient", "nan"], "--transient"),
     (["sweep", "velocity", "--seeds", "0"], "--seeds"),
     (["sweep", "velocity", "--chunk", "0"], "--chunk"),
     (["sweep", "velocity", "--velocities", "0.1,nan"], "--velocities"),

@@ -75,7 +75,7 @@ def _common(p: argparse.ArgumentParser, out_default: str) -> None:
         default=60.0,
         help="simulated seconds per run (default 60)",
     )
-    p.add_argument("--transient", type=float, default=None, help=TRANSIENT_HELP)
+    p.add_argument("--transient", type=cli_args.finite_float, default=None, help=TRANSIENT_HELP)
     p.add_argument(
         "--out",
         type=cli_args.out_dir,
@@ -89,11 +89,11 @@ def _config(args):
     from walknet_jax.types import Config
 
     if not np.isfinite(args.duration) or args.duration <= 0:
-        raise UsageError(f"argument --duration: must be > 0 s, got {args.duration}")
+        raise UsageError(f"--duration must be > 0 s, got {args.duration}")
     if args.transient is None:
         args.transient = min(TRANSIENT_MAX, args.duration / 3.0)
     if args.transient < 0 or args.transient >= args.duration:
-        raise UsageError(f"argument --transient: must lie in [0, duration) s, got {args.transient}")
+        raise UsageError(f"--transient must lie in [0, duration) s, got {args.transient}")
     return Config(body=args.body, swing_net=args.swing_net, duration=args.duration)
 
 
@@ -296,8 +296,10 @@ def cmd_sweep_spec(args) -> int:
         changes = {k: v for k, v in changes.items() if v is not None}
         if changes:
             spec = SweepSpec.from_dict(spec.to_dict() | changes)
-    except (OSError, SpecError) as err:
+    except OSError as err:
         raise UsageError(f"argument file: {err}") from None
+    except SpecError as err:  # names the SweepSpec field
+        raise UsageError(str(err)) from None
     if args.resume and not (out / sweep_engine.STORE).exists():
         raise UsageError(f"argument --resume: {out / sweep_engine.STORE} does not exist")
     res = _run_engine(spec, out, args, replace_other=False)
@@ -636,7 +638,7 @@ def main(argv: list[str] | None = None) -> int:
         prog = " ".join(
             ["walknet", args.command] + ([args.kind] if args.command == "sweep" else [])
         )
-        print(f"{prog}: error: {err}", file=sys.stderr, flush=True)
+        print(f"{prog}: {err}", file=sys.stderr, flush=True)
         raise
 
 

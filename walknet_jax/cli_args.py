@@ -16,7 +16,7 @@ from pathlib import Path
 
 
 class UsageError(SystemExit):
-    """A usage error found after parsing: exit status 2, ``str(err)`` the one-line message.
+    """A usage error found after parsing: exit status 2, ``str(err)`` = ``error: MESSAGE``.
 
     ``cli.main`` prints it as ``walknet COMMAND: error: MESSAGE`` and re-raises it; callers of
     the command functions (tests) can match the message (``pytest.raises(SystemExit, match=)``).
@@ -27,7 +27,7 @@ class UsageError(SystemExit):
         self.message = message
 
     def __str__(self) -> str:
-        return self.message
+        return f"error: {self.message}"
 
 
 def positive_int(text: str) -> int:
