@@ -15,8 +15,9 @@ The public names, imported on first use (``import walknet_jax`` loads neither JA
 - :func:`summarize` — gait statistics of one Record (``sweep.summarize``) → dict;
 - :func:`sweep` — velocity × amputation × start-posture sweep in memory (``sweep.sweep``) →
   (summary DataFrame, batched Record); the module ``walknet_jax.sweep`` itself is callable;
-- :func:`fit` — multi-start bounded optimisation of Params against a loss (``fit.fit``); the
-  module ``walknet_jax.fit`` itself is callable;
+- :func:`fit` — multi-start bounded optimisation of Params against a loss (``fit.fit``; its free
+  parameters are ``fit.ParamSpec``, its settings ``fit.FitConfig``); the module
+  ``walknet_jax.fit`` itself is callable;
 - :func:`get_preset`, :data:`PRESETS` — named parameter sets (``presets``);
 - :class:`Params` (every array, sweepable), :class:`Config` (static), :class:`Record`.
 
@@ -25,8 +26,6 @@ its scripts import (``from walknet_jax import sweep``); those modules are made c
 (:func:`callable_module`), so ``walknet_jax.sweep(...)`` and ``walknet_jax.sweep.grid(...)``
 both work, however the module was first imported.
 """
-
-from __future__ import annotations
 
 # Underscored: a plain ``import types`` would shadow the submodule ``walknet_jax.types``.
 import importlib as _importlib

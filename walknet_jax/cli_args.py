@@ -64,24 +64,22 @@ def batch_list(text: str) -> list[int]:
 
 
 def finite_float(text: str) -> float:
-    """A finite number (velocities, m/s)."""
-    try:
-        value = float(text)
-    except ValueError:
-        value = math.nan
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"must be a finite number, got {text!r}")
-    return value
+    """A finite number (velocities, m/s; transients, s)."""
+    return _number(text, -math.inf, "a finite number")
 
 
 def positive_seconds(text: str) -> float:
     """A finite duration > 0 s."""
+    return _number(text, 0.0, "a number of seconds > 0")
+
+
+def _number(text: str, above: float, requirement: str) -> float:
     try:
         value = float(text)
     except ValueError:
         value = math.nan
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"must be a number of seconds > 0, got {text!r}")
+    if not (math.isfinite(value) and value > above):
+        raise argparse.ArgumentTypeError(f"must be {requirement}, got {text!r}")
     return value
 
 
