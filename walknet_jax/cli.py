@@ -638,7 +638,7 @@ def main(argv: list[str] | None = None) -> int:
         prog = " ".join(
             ["walknet", args.command] + ([args.kind] if args.command == "sweep" else [])
         )
-        print(f"{prog}: {err}", file=sys.stderr, flush=True)
+        print(f"{prog}: {err} (see {prog} --help)", file=sys.stderr, flush=True)
         raise
 
 

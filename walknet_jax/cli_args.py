@@ -1,11 +1,11 @@
 """Checked ``walknet`` arguments: argparse ``type=`` validators and the one-line usage error.
 
-Bad input ends the command before anything is imported from JAX or compiled, with one line on
-stderr that names the flag and exit status 2 (argparse's convention for usage errors), e.g.
-``walknet bench: error: argument --batch: must be an integer ≥ 1 or a list a,b,c of them, got
-'0'``. Checks that need more than the flag's own text (a store that must exist, a flag that
-applies to one target only) raise :class:`UsageError` in the command; ``cli.main`` prints it in
-the same form.
+Bad input ends the command before anything is compiled, with one line on stderr that names the
+flag and exit status 2 (argparse's convention for usage errors), e.g. ``walknet bench: error:
+argument --batch: must be an integer ≥ 1 or a list a,b,c of them, got '0' (see walknet bench
+--help)``. Checks that need more than the flag's own text (a store that must exist, a flag that
+applies to one target only, a velocity range) raise :class:`UsageError` in the command, before
+it simulates; ``cli.main`` prints it in the same form.
 """
 
 from __future__ import annotations
@@ -18,8 +18,9 @@ from pathlib import Path
 class UsageError(SystemExit):
     """A usage error found after parsing: exit status 2, ``str(err)`` = ``error: MESSAGE``.
 
-    ``cli.main`` prints it as ``walknet COMMAND: error: MESSAGE`` and re-raises it; callers of
-    the command functions (tests) can match the message (``pytest.raises(SystemExit, match=)``).
+    ``cli.main`` prints it as ``walknet COMMAND: error: MESSAGE (see …)`` and re-raises it;
+    callers of the command functions (tests) can match the message
+    (``pytest.raises(SystemExit, match=)``).
     """
 
     def __init__(self, message: str):
