@@ -32,9 +32,10 @@ def example_run():
     return namespace, out.getvalue()
 
 
-def test_readme_example_is_five_lines():
+def test_readme_example_is_five_lines_and_the_package_docstring_s():
     lines = [ln for ln in readme_example().splitlines() if ln.strip()]
     assert len(lines) == 5
+    assert f"```python\n{readme_example()}```" in walknet_jax.__doc__
 
 
 def test_readme_example_walks_a_tetrapod(example_run):

@@ -1,30 +1,32 @@
 """walknet_jax: the Walknet stick-insect walking controller in pure JAX.
 
-Run the default preset on the kinematic body for 20 simulated seconds and read its gait::
+Run the default preset on the kinematic body for 20 simulated seconds and read its gait:
 
-    import walknet_jax as wj
+```python
+import walknet_jax as wj
 
-    cfg = wj.Config(duration=20.0)  # kinematic body, 100 Hz control, 20 s simulated
-    record = wj.simulate(wj.get_preset("tuned", velocity=0.3), cfg)
-    summary = wj.summarize(record, cfg)  # statistics after a transient of min(10 s, 20 s / 3)
-    print(summary["gait_class"], round(summary["period_s"], 3), round(summary["speed_mps"], 3))
+cfg = wj.Config(duration=20.0)  # kinematic body, 100 Hz control, 20 s simulated
+record = wj.simulate(wj.get_preset("tuned", velocity=0.3), cfg)
+summary = wj.summarize(record, cfg)  # statistics after a transient of min(10 s, 20 s / 3)
+print(summary["gait_class"], round(summary["period_s"], 3), round(summary["speed_mps"], 3))
+```
 
 The public names, imported on first use (``import walknet_jax`` loads neither JAX nor MuJoCo):
 
-- :func:`simulate` — one hexapod, jitted (``rollout.rollout``) → :class:`Record`;
-- :func:`summarize` — gait statistics of one Record (``sweep.summarize``) → dict;
-- :func:`sweep` — velocity × amputation × start-posture sweep in memory (``sweep.sweep``) →
+- ``simulate`` — one hexapod, jitted (``rollout.rollout``) → ``Record``;
+- ``summarize`` — gait statistics of one Record (``sweep.summarize``) → dict;
+- ``sweep`` — velocity × amputation × start-posture sweep in memory (``sweep.sweep``) →
   (summary DataFrame, batched Record); the module ``walknet_jax.sweep`` itself is callable;
-- :func:`fit` — multi-start bounded optimisation of Params against a loss (``fit.fit``; its free
+- ``fit`` — multi-start bounded optimisation of Params against a loss (``fit.fit``; its free
   parameters are ``fit.ParamSpec``, its settings ``fit.FitConfig``); the module
   ``walknet_jax.fit`` itself is callable;
-- :func:`get_preset`, :data:`PRESETS` — named parameter sets (``presets``);
-- :class:`Params` (every array, sweepable), :class:`Config` (static), :class:`Record`.
+- ``get_preset``, ``PRESETS`` — named parameter sets (``presets``);
+- ``Params`` (every array, sweepable), ``Config`` (static), ``Record`` (``types``, ``rollout``).
 
 ``sweep`` and ``fit`` are also the names of the modules that hold them, which the package and
 its scripts import (``from walknet_jax import sweep``); those modules are made callable
-(:func:`callable_module`), so ``walknet_jax.sweep(...)`` and ``walknet_jax.sweep.grid(...)``
-both work, however the module was first imported.
+(``callable_module``), so ``walknet_jax.sweep(...)`` and ``walknet_jax.sweep.grid(...)`` both
+work, however the module was first imported.
 """
 
 # Underscored: a plain ``import types`` would shadow the submodule ``walknet_jax.types``.
