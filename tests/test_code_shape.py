@@ -14,7 +14,9 @@ Both are read from the source with ``ast`` (nothing is imported):
   to ``walknet_jax.p`` (a package's ``__init__``); relative imports are resolved against the
   importing module's package. A package is not taken to depend on its parent packages (Python
   runs the parent's ``__init__`` first, but a submodule importing a sibling through a
-  partially initialised parent is no cycle). The graph must be acyclic.
+  partially initialised parent is no cycle). Modules loaded by name at run time
+  (``importlib.import_module``, the package's lazy public API) are not import statements and
+  are not counted. The graph must be acyclic.
 """
 
 from __future__ import annotations
@@ -22,13 +24,11 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
-import pytest
-
 PACKAGE = Path(__file__).resolve().parents[1] / "walknet_jax"
 MAX_LINES = 80
-#: Functions allowed over MAX_LINES (``path:qualname``). ``cli.build_parser`` is being split
-#: into per-subcommand parsers in a parallel change; empty this list when that lands.
-ALLOWED_LONG = frozenset({"walknet_jax/cli.py:build_parser"})
+#: Functions allowed over MAX_LINES (``path:qualname``, e.g. ``"walknet_jax/cli.py:main"``):
+#: none. An entry is a debt to pay, not a licence: the test fails once it is paid.
+ALLOWED_LONG: frozenset[str] = frozenset()
 
 
 def _sources() -> dict[str, Path]:
@@ -138,8 +138,10 @@ def test_no_function_over_80_lines():
 
 
 def test_allow_list_holds_only_long_functions():
-    stale = ALLOWED_LONG - set(long_functions())
-    assert not stale, f"no longer over {MAX_LINES} lines, remove from ALLOWED_LONG: {stale}"
+    stale = ALLOWED_LONG - set(long_functions())  # split, renamed or removed
+    assert not stale, (
+        f"not (or no longer) over {MAX_LINES} lines, remove from ALLOWED_LONG: {stale}"
+    )
 
 
 def test_no_import_cycles():
@@ -148,7 +150,7 @@ def test_no_import_cycles():
     assert not found, f"import cycles among walknet_jax modules:\n{listed}"
 
 
-def test_the_checks_see_what_they_claim(tmp_path):
+def test_the_checks_see_what_they_claim():
     # The graph holds module-level and function-local imports, and the cycle finder finds a
     # cycle that passes through three modules.
     graph = import_graph()
@@ -162,10 +164,3 @@ def test_the_checks_see_what_they_claim(tmp_path):
     names = {name: n.end_lineno - n.lineno + 1 for name, n in _functions(ast.parse(src))}
     assert names == {"A.f": 4, "A.f.g": 2}
     assert long_functions(max_lines=10_000) == {}
-
-
-@pytest.mark.parametrize("entry", sorted(ALLOWED_LONG))
-def test_allow_list_entries_exist(entry):
-    path, _, name = entry.partition(":")
-    tree = ast.parse((PACKAGE.parent / path).read_text())
-    assert name in {n for n, _ in _functions(tree)}
