@@ -194,11 +194,6 @@ def middle_figure(rec, table, dt, velocity, path) -> Figure:
     return fig
 
 
-@scenario(
-    "amputation",
-    "≤ 2 legs removed (22 masks): most configurations walk; middle-leg loss: front–hind phase 0.5 ± 0.1 with the "
-    "middle-leg influence, not without",
-)
 def _legs_lost(masks) -> np.ndarray:
     """(N,) number of legs amputated in each mask string."""
     return np.array([int(6 - legs.parse_mask(m).sum()) for m in masks])
@@ -274,6 +269,11 @@ def middle_metrics(mid: pd.DataFrame) -> tuple[dict, bool]:
     return metrics, passed
 
 
+@scenario(
+    "amputation",
+    "≤ 2 legs removed (22 masks): most configurations walk; middle-leg loss: front–hind phase 0.5 ± 0.1 with the "
+    "middle-leg influence, not without",
+)
 def run(out: Path, quick: bool) -> ScenarioResult:
     """All ≤ 2-leg masks × velocities × start postures, plus L2 / R2 amputees with and without
     the middle-leg influence (``QUICK`` or ``FULL`` sizes)."""
