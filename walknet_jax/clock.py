@@ -81,7 +81,8 @@ def window(k, t0, t1, dt: float, cfg: Config, scale: float = 0.1):
 
     Args:
         k: timer(s), steps (int32; a float in soft mode).
-        t0, t1: window start and end, s (Params or floats).
+        t0: window start, s (Params or float).
+        t1: window end, s (Params or float).
         dt: control period, s.
         cfg: static configuration (hard or soft).
         scale: natural time scale of the soft relaxation, s.

@@ -110,9 +110,11 @@ def role_matrix(front: dict | None = None, middle: dict | None = None, hind: dic
     """(6, 6) ``[missing, receiver]`` shift matrix from shifts per receiver role, m.
 
     Args:
-        front, middle, hind: for a missing front, middle or hind leg, ``{role: shift}`` with the
-            roles of :data:`ROLES` (the receiver's side relative to the missing leg and its
-            segment), e.g. ``hind={"ipsi_middle": -0.15}``; missing roles shift by 0.
+        front: for a missing front leg, ``{role: shift}`` with the roles of :data:`ROLES`
+            (the receiver's side relative to the missing leg and its segment); missing roles
+            shift by 0.
+        middle: the same for a missing middle leg.
+        hind: the same for a missing hind leg, e.g. ``{"ipsi_middle": -0.15}``.
 
     Returns:
         The matrix, mirrored for left and right losses; 0 on the diagonal.

@@ -193,7 +193,8 @@ def frames(
     Args:
         traj: ``qpos`` (T, 25), ``swinging`` (T, 6), ``time`` (T,) of a recorded run.
         leg_mask: (6,) 1 = present; absent legs are drawn as pale stumps (default all present).
-        width, height: image size, px.
+        width: image width, px.
+        height: image height, px.
         fps: frames per second of simulated time.
         ctrl_dt: control period of the record, s.
         camera: tracking camera ``distance`` (m), ``azimuth``, ``elevation`` (deg); default
