@@ -18,6 +18,7 @@ from walknet_jax.types import Config
 ROOT = Path(__file__).resolve().parent.parent
 
 
+@pytest.mark.slow
 def test_vmap_over_1024_configurations_matches_single_runs():
     params = presets.get_preset("tuned")
     n = 1024
@@ -157,6 +158,7 @@ def test_cli_sweep_velocity_writes_dataset_and_figures(tmp_path):
     assert len(list(out.glob("footfall_v*.png"))) == 2
 
 
+@pytest.mark.slow
 def test_cli_sweep_amputation_matrix(tmp_path):
     out = tmp_path / "amp"
     assert (

@@ -11,6 +11,8 @@ import pytest
 from walknet_jax import fit, fly, gait, gait_soft, presets, relax, rollout
 from walknet_jax.types import Config
 
+pytestmark = pytest.mark.slow  # fits and CMA-ES runs (about 2 min on 2 cores)
+
 KEYS = ("period_s", "swing_s", "duty", "phase_L2", "phase_L3", "phase_R1", "phase_R2", "phase_R3")
 
 

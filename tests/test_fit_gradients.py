@@ -12,6 +12,8 @@ import pytest
 from walknet_jax import fit, fit_straight, gait_soft, gates, presets, rollout
 from walknet_jax.types import Config
 
+pytestmark = pytest.mark.slow  # straight-through and estimator compiles (about 1.5 min)
+
 STE = Config(soft=True, straight_through=True, tau_soft=0.7)
 
 
@@ -179,7 +181,9 @@ def test_wall_budget_stops_fit_and_cma():
     assert res.steps_run < 10_000 and res.history.shape[0] == res.steps_run
     assert res.history_wall_s[-1] - res.history_wall_s[0] >= 0.5
     rugged = lambda th: jnp.sum(jnp.sin(3e3 * th))  # tol_sigma 0: only the budget stops it
-    r = fit_cma.cmaes(rugged, specs, [0.0, 0.0, 0.0], fit_cma.CMAConfig(10_000, wall_budget=0.5, tol_sigma=0.0))
+    r = fit_cma.cmaes(
+        rugged, specs, [0.0, 0.0, 0.0], fit_cma.CMAConfig(10_000, wall_budget=0.5, tol_sigma=0.0)
+    )
     assert len(r.history) < 10_000 and r.history_wall_s[-1] - r.history_wall_s[0] >= 0.5
 
 

@@ -288,6 +288,7 @@ def test_columns_dtypes_and_shapes():
         gd.summarize(np.zeros((10, 5)), DT)
 
 
+@pytest.mark.slow
 def test_device_summary_equals_numpy_on_varied_records(records, reference, lossless):
     n = records["swinging"].shape[0]
     assert n >= 1000

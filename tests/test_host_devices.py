@@ -12,10 +12,13 @@ from pathlib import Path
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 from walknet_jax import host_devices, presets
 from walknet_jax.rollout import Record, batch_params, rollout_batch
 from walknet_jax.types import Config
+
+pytestmark = pytest.mark.slow  # subprocesses with several host devices, each compiling
 
 ROOT = Path(__file__).resolve().parents[1]
 CFG = Config(duration=1.0, record_stride=5)

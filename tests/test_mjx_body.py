@@ -18,6 +18,8 @@ from walknet_jax import kinematics, legs, presets
 from walknet_jax.bodies import mjx_body, mjx_stance
 from walknet_jax.types import Commands, Config, Sensors
 
+pytestmark = pytest.mark.slow  # MJX compiles (about 2 min on 2 cores)
+
 CFG = Config(body="mjx", duration=1.0)
 N_HOLD = 60  # control steps of standing (0.6 s)
 MASKS = np.array(legs.all_masks(2))  # (22, 6), intact first

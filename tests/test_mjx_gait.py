@@ -18,6 +18,8 @@ import pytest
 from walknet_jax import presets, sweep
 from walknet_jax.types import Config
 
+pytestmark = pytest.mark.slow  # MJX continuum runs
+
 PRESET = "tuned_mjx"
 N_POSTURES, DURATION, TRANSIENT = 4, 30.0, 10.0
 

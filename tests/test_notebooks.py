@@ -25,6 +25,8 @@ from walknet_jax import hexapod_view as hv
 from walknet_jax import legs, presets
 from walknet_jax import notebook_widgets as nw
 
+pytestmark = pytest.mark.slow  # executes all four notebooks (about 3 min on 2 cores)
+
 ROOT = Path(__file__).resolve().parents[1]
 NOTEBOOK_DIR = ROOT / "notebooks"
 CFG = nw.run_config(nw.SMOKE)

@@ -10,6 +10,8 @@ from walknet_jax import types as T
 from walknet_jax.legs import leg_index as I
 from walknet_jax.scenarios import backward
 
+pytestmark = pytest.mark.slow  # the backward scenario's rollouts
+
 
 @pytest.fixture(scope="module")
 def result(tmp_path_factory):

@@ -59,6 +59,7 @@ def _varied_network(p):
         ("tuned", _reflexes_on, 1),
     ],
 )
+@pytest.mark.slow
 def test_specialised_records_match_dense(preset, change, swing_net):
     params = _batch(preset)
     params = change(params) if change else params

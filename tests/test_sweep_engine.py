@@ -86,6 +86,7 @@ def test_no_recompilation_between_chunks(ref, tmp_path):
     assert csv[0].startswith("run,preset,velocity,seed,amputated,period_s") and len(csv) == 21
 
 
+@pytest.mark.slow
 def test_config_identical_alone_in_chunk_of_7_and_256(ref):
     spec = SweepSpec(**BASE)
     c7 = E.run_in_memory(spec, chunk_size=7)
@@ -113,6 +114,7 @@ print(json.dumps([len(jax.local_devices()), r.n_chunks, spread]))
 """
 
 
+@pytest.mark.slow
 def test_sharded_over_4_fake_cpu_devices(ref, tmp_path):
     code = SHARDED_CHILD
     env = _env(XLA_FLAGS="--xla_force_host_platform_device_count=4")
@@ -149,6 +151,7 @@ E.run_spec(SweepSpec(**json.loads(sys.argv[1])), sys.argv[2], chunk_size=7, prog
 """
 
 
+@pytest.mark.slow
 def test_sigkill_midway_then_resume_gives_identical_dataset(ref, tmp_path):
     child = subprocess.Popen(
         [sys.executable, "-c", SLOW_CHILD, json.dumps(BASE), str(tmp_path)],

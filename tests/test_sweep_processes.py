@@ -24,6 +24,8 @@ from walknet_jax import sweep_engine, sweep_join, sweep_launch, sweep_lease
 from walknet_jax.sweep_processes import ProcessError
 from walknet_jax.sweep_spec import SweepSpec
 
+pytestmark = pytest.mark.slow  # starts several processes, each compiling its own programs
+
 ROOT = Path(__file__).resolve().parent.parent
 #: 4 velocities × 4 start postures = 16 runs of 1 s; chunks of 4: process 0 runs chunks 0 and
 #: 2, process 1 chunks 1 and 3.

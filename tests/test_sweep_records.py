@@ -23,6 +23,8 @@ from walknet_jax import sweep_engine as E
 from walknet_jax.sweep_spec import Axis, SpecError, SweepSpec
 from walknet_jax.sweep_writer import ChunkWriter
 
+pytestmark = pytest.mark.slow  # sweeps in every records mode, a SIGKILL and resume
+
 ROOT = Path(__file__).resolve().parent.parent
 #: 12 chunks of 7 runs (the last padded): 3 velocities × 2 masks × 14 start postures × 1 s.
 KILL = {

@@ -13,6 +13,8 @@ import pytest
 from walknet_jax import fit_targets, pep, presets, rollout, specialize
 from walknet_jax.types import Config
 
+pytestmark = pytest.mark.slow  # long noisy rollouts
+
 
 def _with_jitter(params, sigma):
     return params.replace(rules=params.rules.replace(pep_jitter=jnp.float32(sigma)))
