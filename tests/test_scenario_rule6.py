@@ -18,6 +18,8 @@ from walknet_jax.bodies import kinematic
 from walknet_jax.scenarios import rule6 as scen
 from walknet_jax.types import Config, Rule6Params, Sensors
 
+pytestmark = pytest.mark.slow  # rule 6's provocation rollouts
+
 CFG = Config()
 
 

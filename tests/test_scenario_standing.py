@@ -5,6 +5,8 @@ import pytest
 
 from walknet_jax.scenarios import standing
 
+pytestmark = pytest.mark.slow  # the standing scenario's stop-and-restart rollouts
+
 
 @pytest.fixture(scope="module")
 def result(tmp_path_factory):
