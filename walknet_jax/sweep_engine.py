@@ -55,7 +55,7 @@ from walknet_jax import (
     sweep_program,
     sweep_records,
     sweep_writer,
-)  # fmt: skip
+)
 from walknet_jax.struct import set_path
 from walknet_jax.sweep_spec import SweepError, SweepSpec
 from walknet_jax.sweep_writer import STORE, ChunkResult
