@@ -135,7 +135,7 @@ display(fig_ff)
 # intact animal's step ranges a hexapod without a hind leg tips over its missing corner
 # whenever the ipsilateral middle leg swings (`results/mjx_amputation/`); as in insects after a
 # hind-leg loss, `tuned_mjx` moves the remaining legs' steps rearward, the ipsilateral middle
-# leg most (`walknet_jax/posture.py`).
+# leg most (`walknet_jax/controller/posture.py`).
 
 # %%
 AMPUTATED = "L3"

@@ -14,7 +14,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from walknet_jax import clock, controller, presets, rollout, rules
+from walknet_jax import controller, presets, rollout
+from walknet_jax.controller import clock, rules
 from walknet_jax.types import Config, Sensors
 
 CFG = Config()

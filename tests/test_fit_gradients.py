@@ -9,7 +9,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from walknet_jax import fit, fit_straight, gait_soft, gates, presets, rollout
+from walknet_jax import fit, fit_straight, gait_soft, presets, rollout
+from walknet_jax.controller import gates
 from walknet_jax.types import Config
 
 pytestmark = pytest.mark.slow  # straight-through and estimator compiles (about 1.5 min)

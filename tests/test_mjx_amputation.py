@@ -14,7 +14,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from walknet_jax import gait, legs, posture, presets, rollout, sweep
+from walknet_jax import gait, legs, presets, rollout, sweep
+from walknet_jax.controller import posture
 from walknet_jax.types import Config
 
 pytestmark = pytest.mark.slow  # one MJX compile + 5 × 15 s of physics on the CPU (~2–3 min)

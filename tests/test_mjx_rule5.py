@@ -13,8 +13,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from walknet_jax import legs, pep, presets, rollout
+from walknet_jax import legs, presets, rollout
 from walknet_jax.bodies import mjx_body
+from walknet_jax.controller import pep
 from walknet_jax.types import Config
 
 pytestmark = pytest.mark.slow  # one MJX compile + 3 × 14 s of physics on the CPU (~1 min)

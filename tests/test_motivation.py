@@ -5,8 +5,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from walknet_jax import controller, motivation
+from walknet_jax import controller
 from walknet_jax import types as T
+from walknet_jax.controller import motivation
 from walknet_jax.types import Config, Sensors
 
 

@@ -8,7 +8,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from walknet_jax import kinematics, legs, posture, presets, rollout, sweep
+from walknet_jax import kinematics, legs, presets, rollout, sweep
+from walknet_jax.controller import posture
 from walknet_jax.types import Config
 
 

@@ -27,8 +27,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from walknet_jax import controller, motivation, pep, presets, primitives, rules, specialize
+from walknet_jax import controller, presets
 from walknet_jax import types as T
+from walknet_jax.controller import motivation, pep, primitives, rules, specialize
 from walknet_jax.types import Config, Sensors
 
 CFG = Config()

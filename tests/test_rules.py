@@ -4,7 +4,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from walknet_jax import legs, rules, target_net
+from walknet_jax import legs
+from walknet_jax.controller import rules, target_net
 from walknet_jax.legs import leg_index as I
 from walknet_jax.types import Config
 
@@ -204,7 +205,7 @@ def test_rule4_target(seed_params):
 
 
 def test_rule5_load_shifts_own_pep_back_and_coactivates(seed_params):
-    from walknet_jax import pep
+    from walknet_jax.controller import pep
 
     r = seed_params.rules
     mask = jnp.ones(6)
@@ -227,7 +228,7 @@ def test_rule5_load_shifts_own_pep_back_and_coactivates(seed_params):
 
 
 def test_pep_threshold_clips_to_minimum_step_and_workspace(seed_params):
-    from walknet_jax import pep
+    from walknet_jax.controller import pep
 
     sw, r = seed_params.swing, seed_params.rules
     big_forward = pep.pep_threshold(sw.pep_x_fw, sw.aep_x_fw, jnp.full(6, 1.0), 1.0, r)

@@ -5,8 +5,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from walknet_jax import controller, coordination, legs, presets, rules
+from walknet_jax import controller, legs, presets
 from walknet_jax import types as T
+from walknet_jax.controller import coordination, rules
 from walknet_jax.legs import leg_index as I
 from walknet_jax.scenarios import backward
 

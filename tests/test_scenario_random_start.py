@@ -174,7 +174,8 @@ def test_search_variant_at_its_base_point_is_tuned_coupled_and_moves_only_what_i
 def test_contra_rule2_probe_with_the_ipsilateral_window_changes_nothing():
     import jax.numpy as jnp
 
-    from walknet_jax import presets, rules
+    from walknet_jax import presets
+    from walknet_jax.controller import rules
     from walknet_jax.types import Config
 
     search = _search_module()

@@ -1,8 +1,8 @@
 """Rule 6, the treading-on-tarsus reflex (seed Sect. 4.2): geometry, gating, and the scenario.
 
-Unit tests drive the pure functions of ``walknet_jax/rule6.py`` with hand-computed cases; the
-closed-loop tests run the ``rule6`` scenario (quick: 5 s, one compiled batch of 3 + 3 forward
-trials and 2 backward runs).
+Unit tests drive the pure functions of ``walknet_jax/controller/rule6.py`` with hand-computed
+cases; the closed-loop tests run the ``rule6`` scenario (quick: 5 s, one compiled batch of 3 + 3
+forward trials and 2 backward runs).
 """
 
 from __future__ import annotations
@@ -12,9 +12,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from walknet_jax import controller, kinematics, legs, presets, rule6, scenarios
+from walknet_jax import controller, kinematics, legs, presets, scenarios
 from walknet_jax import types as T
 from walknet_jax.bodies import kinematic
+from walknet_jax.controller import rule6
 from walknet_jax.scenarios import rule6 as scen
 from walknet_jax.types import Config, Rule6Params, Sensors
 

@@ -6,8 +6,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from walknet_jax import channels, presets, rollout, specialize
+from walknet_jax import presets, rollout
 from walknet_jax import types as T
+from walknet_jax.controller import channels, specialize
 from walknet_jax.types import Config
 
 B = 4

@@ -10,7 +10,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from walknet_jax import fit_targets, pep, presets, rollout, specialize
+from walknet_jax import fit_targets, presets, rollout
+from walknet_jax.controller import pep, specialize
 from walknet_jax.types import Config
 
 pytestmark = pytest.mark.slow  # long noisy rollouts

@@ -9,9 +9,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from walknet_jax import legs, motivation, posture, primitives, rule6
-from walknet_jax import swing_reflexes as reflexes
+from walknet_jax import legs
 from walknet_jax import types as T
+from walknet_jax.controller import motivation, posture, primitives, rule6
+from walknet_jax.controller import swing_reflexes as reflexes
 
 PRESETS = ("seed2013", "hector2021", "tuned", "tuned_coupled", "tuned_mjx")
 DEFAULT_PRESET = "tuned"

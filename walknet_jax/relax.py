@@ -30,9 +30,10 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from walknet_jax import controller, motivation, target_net
+from walknet_jax import controller
 from walknet_jax import types as T
 from walknet_jax.bodies import kinematic
+from walknet_jax.controller import motivation, target_net
 from walknet_jax.struct import PyTreeNode
 from walknet_jax.types import Config, Params
 

@@ -18,8 +18,9 @@ from collections.abc import Callable
 import jax
 import jax.numpy as jnp
 
-from walknet_jax import controller, host_devices, specialize
+from walknet_jax import controller, host_devices
 from walknet_jax.bodies import get_body
+from walknet_jax.controller import specialize
 from walknet_jax.struct import PyTreeNode
 from walknet_jax.types import Config, ControllerState, Params
 

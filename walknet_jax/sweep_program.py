@@ -26,8 +26,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from walknet_jax import controller, specialize
+from walknet_jax import controller
 from walknet_jax.bodies import get_body
+from walknet_jax.controller import specialize
 from walknet_jax.rollout import closed_loop_step, initial_state
 from walknet_jax.types import Config
 

@@ -19,7 +19,8 @@ import tempfile
 import jax
 import jax.numpy as jnp
 
-from walknet_jax import presets, rollout, specialize
+from walknet_jax import presets, rollout
+from walknet_jax.controller import specialize
 from walknet_jax.types import Config
 
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])

@@ -44,7 +44,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from walknet_jax import legs, motivation, presets, rollout, sweep
+from walknet_jax import legs, presets, rollout, sweep
+from walknet_jax.controller import motivation
 from walknet_jax.scenarios import disturbance as dist
 from walknet_jax.scenarios import pattern
 from walknet_jax.scenarios import random_start as rs

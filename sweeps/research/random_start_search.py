@@ -52,8 +52,9 @@ import jax.numpy as jnp
 import numpy as np
 from scipy.stats import qmc
 
-from walknet_jax import clock, legs, motivation, presets, rollout, rules
+from walknet_jax import legs, presets, rollout
 from walknet_jax import types as T
+from walknet_jax.controller import clock, motivation, rules
 from walknet_jax.scenarios import random_start as rs
 from walknet_jax.types import Config, Params
 

@@ -20,7 +20,8 @@ import itertools
 import jax
 import jax.numpy as jnp
 
-from walknet_jax import clock, gates, kinematics, legs, posture
+from walknet_jax import kinematics, legs
+from walknet_jax.controller import clock, gates, posture
 from walknet_jax.struct import PyTreeNode
 from walknet_jax.types import Commands, Config, Params, Sensors
 

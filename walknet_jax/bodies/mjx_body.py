@@ -57,8 +57,9 @@ import numpy as np
 with contextlib.redirect_stdout(sys.stderr):
     from mujoco import mjx
 
-from walknet_jax import clock, kinematics, legs, posture
+from walknet_jax import kinematics, legs
 from walknet_jax import terrain as terrain_mod
+from walknet_jax.controller import clock, posture
 from walknet_jax.struct import PyTreeNode
 from walknet_jax.terrain import MODEL_PATH
 from walknet_jax.types import Config, Params, Sensors

@@ -5,7 +5,8 @@ tarsus of the ipsilateral front leg, it "performs a short back step"; in backwar
 same stimulus (front tarsus touched at the end of the middle leg's swing) elicits a forward step,
 "a behaviorally/physiologically unreasonable reaction", since the brief swing always goes
 opposite to the executed swing. Stimulating the hind leg's tarsus elicits nothing in the middle
-leg. The reflex is ``walknet_jax/rule6.py``; the presets have it off, this scenario turns it on.
+leg. The reflex is ``walknet_jax/controller/rule6.py``; the presets have it off, this scenario
+turns it on.
 
 Setup (kinematic body, preset ``tuned``, Swing-net 2 — the net that "works backward too" and
 lifts the foot independently of α; with Swing-net 1 the lift is crosstalk from α and a short

@@ -12,7 +12,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from walknet_jax import clock, gates, legs
+from walknet_jax import legs
+from walknet_jax.controller import clock, gates
 from walknet_jax.types import Config, RuleParams
 
 

@@ -28,7 +28,8 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from walknet_jax import (
+from walknet_jax import types as T
+from walknet_jax.controller import (
     channels,
     clock,
     coordination,
@@ -41,8 +42,7 @@ from walknet_jax import (
     rule6,
     target_net,
 )
-from walknet_jax import swing_reflexes as reflexes
-from walknet_jax import types as T
+from walknet_jax.controller import swing_reflexes as reflexes
 from walknet_jax.types import Commands, Config, ControllerState, Params, Sensors
 
 

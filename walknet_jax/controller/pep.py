@@ -19,7 +19,8 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from walknet_jax import gates, legs
+from walknet_jax import legs
+from walknet_jax.controller import gates
 from walknet_jax.types import Config, RuleParams
 
 

@@ -38,7 +38,7 @@ import math
 import jax.numpy as jnp
 import numpy as np
 
-from walknet_jax import gates
+from walknet_jax.controller import gates
 from walknet_jax.types import Config
 
 #: Tolerance of ``steps`` in control steps: above float32 error of ``t / dt``, below one step.

@@ -36,7 +36,7 @@ from __future__ import annotations
 import jax
 import numpy as np
 
-from walknet_jax import channels, motivation, primitives
+from walknet_jax.controller import channels, motivation, primitives
 from walknet_jax.types import Config, Params
 
 

@@ -19,8 +19,8 @@ from typing import NamedTuple
 import jax.numpy as jnp
 import numpy as np
 
-from walknet_jax import channels, motivation, pep, rules, target_net
 from walknet_jax import types as T
+from walknet_jax.controller import channels, motivation, pep, rules, target_net
 from walknet_jax.types import Config, ControllerState, Params
 
 #: (N_RULES, 1, 1) masks of the rule-4 and middle-leg rows of the channel arrays.

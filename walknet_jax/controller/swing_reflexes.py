@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
-from walknet_jax import clock
+from walknet_jax.controller import clock
 from walknet_jax.types import Sensors, SwingReflexParams, SwingReflexState
 
 

@@ -25,9 +25,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from walknet_jax import pep
-from walknet_jax import rules as R
 from walknet_jax import types as T
+from walknet_jax.controller import pep
+from walknet_jax.controller import rules as R
 
 #: Leg index mirrored front↔hind (L1↔L3, R1↔R3): backward table (s, k) = forward (M[s], M[k]).
 MIRROR = np.argmax(R.FRONT_HIND_MIRROR, axis=1)

@@ -17,9 +17,9 @@ from typing import NamedTuple
 
 import jax.numpy as jnp
 
-from walknet_jax import motivation, primitives, rule6, stance_net, swing_net
-from walknet_jax import swing_reflexes as reflexes
 from walknet_jax import types as T
+from walknet_jax.controller import motivation, primitives, rule6, stance_net, swing_net
+from walknet_jax.controller import swing_reflexes as reflexes
 from walknet_jax.types import Commands, Config, ControllerState, Params, Sensors
 
 

@@ -33,8 +33,8 @@ from __future__ import annotations
 import jax.numpy as jnp
 import numpy as np
 
-from walknet_jax import clock, gates, motivation
 from walknet_jax import types as T
+from walknet_jax.controller import clock, gates, motivation
 from walknet_jax.types import Config, MotivationParams
 
 #: Input threshold of the phasic swing-starter unit (Hector's ``PhasicUnit``).

@@ -43,8 +43,9 @@ from __future__ import annotations
 import jax.numpy as jnp
 import numpy as np
 
-from walknet_jax import clock, gates, legs, motivation
+from walknet_jax import legs
 from walknet_jax import types as T
+from walknet_jax.controller import clock, gates, motivation
 from walknet_jax.types import Config, Rule6Params, Rule6State
 
 #: Trigger threshold on the gated stimulus (a motivation-unit output, 0..1).
