@@ -1,7 +1,7 @@
 """Generate the Hector-scale hexapod MJCF from the numbers in ``walknet_jax/legs.py``.
 
-Run from the repository root (writes ``walknet_jax/models/hexapod.xml``; ``models/hexapod.xml`` is
-a relative symlink to it)::
+Run from the repository root (writes ``walknet_jax/bodies/models/hexapod.xml``;
+``models/hexapod.xml`` is a relative symlink to it)::
 
     python models/generate_hexapod.py
 
@@ -140,11 +140,13 @@ def generate(timestep: float = TIMESTEP) -> str:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default=str(ROOT / "walknet_jax" / "models" / "hexapod.xml"))
+    parser.add_argument(
+        "--out", default=str(ROOT / "walknet_jax" / "bodies" / "models" / "hexapod.xml")
+    )
     parser.add_argument(
         "--terrain",
         default="",
-        help="write a terrain variant instead (walknet_jax.terrain.parse), e.g. "
+        help="write a terrain variant instead (walknet_jax.bodies.terrain.parse), e.g. "
         "'hole:0.7,0.9,-0.4,-0.2,0.08;bar:1.8,0.08'; the MJX body builds the same variant from "
         "Config.terrain at load time, so no variant file is needed to run one",
     )
@@ -153,7 +155,7 @@ def main() -> None:
     out.parent.mkdir(parents=True, exist_ok=True)
     xml = generate()
     if args.terrain:
-        from walknet_jax import terrain
+        from walknet_jax.bodies import terrain
 
         xml = terrain.with_terrain(xml, terrain.parse(args.terrain))
     out.write_text(xml)

@@ -1,1 +1,1 @@
-../walknet_jax/models/hexapod.xml
+../walknet_jax/bodies/models/hexapod.xml

@@ -16,7 +16,7 @@
 #
 # The same Walknet controller as in notebooks 01–03, now driving a physical robot: a
 # Hector-scale hexapod (a stick insect ×20: 0.26 m femur, 0.30 m tibia, 6.4 kg body) simulated by
-# MuJoCo MJX (`walknet_jax/models/hexapod.xml`; `Config(body="mjx")`). Its legs are position
+# MuJoCo MJX (`walknet_jax/bodies/models/hexapod.xml`; `Config(body="mjx")`). Its legs are position
 # servos that integrate the controller's joint-velocity commands; the feet sense the analog
 # ground load that rule 5 uses; height control makes each stance leg a soft spring.
 #
@@ -24,8 +24,8 @@
 #
 # 1. a check that the MJX body imports and walks (if it does not, the notebook says so and
 #    falls back to the kinematic body);
-# 2. the walk rendered by MuJoCo offscreen (`walknet_jax.render`: EGL on a GPU machine, OSMesa
-#    on a CPU; a tracking camera, legs red in swing, dark in stance) as a video and a
+# 2. the walk rendered by MuJoCo offscreen (`walknet_jax.bodies.render`: EGL on a GPU machine,
+#    OSMesa on a CPU; a tracking camera, legs red in swing, dark in stance) as a video and a
 #    filmstrip — or, where no OpenGL backend exists, as a matplotlib stick-figure animation;
 # 3. a time slider to scrub through the walk (stick figure);
 # 4. an amputation example: the same robot without its left hind leg — just a different
@@ -39,7 +39,7 @@
 # %%
 # %matplotlib inline
 # MuJoCo chooses its OpenGL backend when it is first imported: choose it first.
-from walknet_jax import render
+from walknet_jax.bodies import render
 
 GL = render.select_backend()
 print(GL.message)

@@ -156,7 +156,7 @@ def test_the_checks_see_what_they_claim():
     graph = import_graph()
     assert "walknet_jax.controller" in graph["walknet_jax.rollout"]
     assert "walknet_jax.gait_device" in graph["walknet_jax.sweep_engine"]  # inside a function
-    assert "walknet_jax.terrain" in graph["walknet_jax.bodies.mjx_body"]
+    assert "walknet_jax.bodies.terrain" in graph["walknet_jax.bodies.mjx_body"]
     assert cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
     assert cycles({"a": {"b"}, "b": set()}) == []
     # Nested functions and methods are measured; a 3-line function is not flagged at 2.

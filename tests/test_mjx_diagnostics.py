@@ -8,8 +8,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from walknet_jax import mjx_diagnostics
-from walknet_jax.bodies import mjx_body
+from walknet_jax.bodies import mjx_body, mjx_diagnostics
 
 margin = jax.jit(jax.vmap(mjx_body._support_margin, in_axes=(0, None, 0)))
 

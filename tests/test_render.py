@@ -18,7 +18,8 @@ import imageio.v3 as iio
 import numpy as np
 import pytest
 
-from walknet_jax import cli, render
+from walknet_jax import cli
+from walknet_jax.bodies import render
 
 DURATION, FPS, W, H = 1.2, 10, 160, 120
 

@@ -185,7 +185,7 @@ def stick_frames(
     Returns:
         (list of (height, width, 3) uint8 images, (n,) their times in s).
     """
-    from walknet_jax.render import frame_indices
+    from walknet_jax.bodies.render import frame_indices
 
     dpi = 100
     fig = Figure(figsize=(width / dpi, height / dpi), dpi=dpi)

@@ -101,7 +101,7 @@ def _trajectory(args, mask):
 
 def cmd_render(args) -> int:
     """Handler of ``walknet render``."""
-    from walknet_jax import render
+    from walknet_jax.bodies import render
 
     out, strip, mask = _check(args)
     if args.preset is None:

@@ -360,7 +360,7 @@ class Config:
         soft: use the smooth relaxation (fitting, DESIGN §7).
         tau_soft: temperature of the smooth relaxation, in units of each gate's natural scale.
         terrain: MJX body: ``()`` = flat floor (``models/hexapod.xml``), else a terrain spec
-            ``(kind, *numbers)`` of ``walknet_jax.terrain`` (a hole, a bar …) built into a
+            ``(kind, *numbers)`` of ``walknet_jax.bodies.terrain`` (a hole, a bar …) built into a
             variant of the same model.
         rule_edges: coordination channels carried: ``None`` = all ``(N_RULES, 6, 6)`` (dense),
             else sorted ``(rule, sender, receiver)`` triples (``channels.py``; the state's

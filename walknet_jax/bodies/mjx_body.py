@@ -1,6 +1,6 @@
 """MuJoCo MJX physics body behind the body interface of DESIGN §5.
 
-Model: ``walknet_jax/models/hexapod.xml`` (generated from ``legs.py`` by
+Model: ``walknet_jax/bodies/models/hexapod.xml`` (generated from ``legs.py`` by
 ``models/generate_hexapod.py``; chain identical to ``kinematics.py``).
 
 Actuation (documented choice). Each joint has a MuJoCo position servo
@@ -58,10 +58,10 @@ with contextlib.redirect_stdout(sys.stderr):
     from mujoco import mjx
 
 from walknet_jax import kinematics, legs
-from walknet_jax import terrain as terrain_mod
+from walknet_jax.bodies import terrain as terrain_mod
+from walknet_jax.bodies.terrain import MODEL_PATH
 from walknet_jax.controller import clock, posture
 from walknet_jax.struct import PyTreeNode
-from walknet_jax.terrain import MODEL_PATH
 from walknet_jax.types import Config, Params, Sensors
 
 Array = jax.Array
@@ -158,7 +158,7 @@ def load_model(impl: str = "jax", timestep: float = 0.002, terrain: tuple = ()) 
     Args:
         impl: MJX implementation, ``'jax'`` or ``'warp'`` (clear error if warp is absent).
         timestep: physics step, s (``cfg.ctrl_dt / cfg.n_substeps``).
-        terrain: ``()`` for the flat floor of ``hexapod.xml``, else a ``walknet_jax.terrain``
+        terrain: ``()`` for the flat floor of ``hexapod.xml``, else a ``walknet_jax.bodies.terrain``
             spec (``Config.terrain``) built into a variant of the same model.
     """
     _check_impl(impl)
@@ -272,7 +272,7 @@ def foot_normal_forces(cfg: Config, data: mjx.Data) -> Array:
     """(6,) normal force of each foot–floor contact, N (0 when the contact is inactive).
 
     A foot may be either geom of a contact: MJX orders a pair by geom type, so the plane floor
-    comes first but a box (terrain, ``walknet_jax.terrain``) comes after the sphere foot.
+    comes first but a box (terrain, ``walknet_jax.bodies.terrain``) comes after the sphere foot.
     """
     from mujoco.mjx._src import support  # private, but the only contact-force decoder in MJX
 

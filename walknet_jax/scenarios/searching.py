@@ -34,8 +34,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from walknet_jax import legs, presets, rollout, terrain
-from walknet_jax.bodies import get_body, mjx_body
+from walknet_jax import legs, presets, rollout
+from walknet_jax.bodies import get_body, mjx_body, terrain
 from walknet_jax.scenarios import ScenarioResult, scenario
 from walknet_jax.types import Config
 

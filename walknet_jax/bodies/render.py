@@ -2,7 +2,7 @@
 
 The recorded posture of a closed-loop run (``hexapod_view.trajectory``: root pose and the 18
 joint angles per control step, for either body) is replayed in the MJX model
-(``walknet_jax/models/hexapod.xml``) and drawn by ``mujoco.Renderer`` offscreen, with
+(``walknet_jax/bodies/models/hexapod.xml``) and drawn by ``mujoco.Renderer`` offscreen, with
 
 * a tracking camera that follows the trunk (``mjCAMERA_TRACKING``) from the front left,
 * a chequered floor (so that walking shows against the ground) and a sky box,
