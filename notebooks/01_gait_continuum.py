@@ -41,8 +41,9 @@ import ipywidgets as widgets
 import numpy as np
 from IPython.display import display
 
-from walknet_jax import notebook_widgets as nw
-from walknet_jax import plots, presets
+from walknet_jax import presets
+from walknet_jax.analysis import notebook_widgets as nw
+from walknet_jax.analysis import plots
 
 PRESET = "tuned"  # the default preset; try "seed2013" or "hector2021"
 SIZE = nw.sizes()

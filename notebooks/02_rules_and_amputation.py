@@ -42,8 +42,8 @@
 import ipywidgets as widgets
 from IPython.display import display
 
-from walknet_jax import notebook_widgets as nw
-from walknet_jax import plots
+from walknet_jax.analysis import notebook_widgets as nw
+from walknet_jax.analysis import plots
 from walknet_jax.legs import LEG_NAMES
 from walknet_jax.types import RULE_NAMES
 

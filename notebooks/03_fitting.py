@@ -50,7 +50,7 @@ from IPython.display import display
 from matplotlib.figure import Figure
 
 from walknet_jax import fit, fit_targets, fly
-from walknet_jax import notebook_widgets as nw
+from walknet_jax.analysis import notebook_widgets as nw
 
 SIZE = nw.sizes()
 WINDOW = fit_targets.Window(tau_soft=0.1, warmup=SIZE.fit_warmup, window=SIZE.fit_window)

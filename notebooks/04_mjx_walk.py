@@ -47,9 +47,9 @@ print(GL.message)
 import ipywidgets as widgets
 from IPython.display import HTML, Video, display
 
-from walknet_jax import hexapod_view as hv
-from walknet_jax import notebook_widgets as nw
-from walknet_jax import plots
+from walknet_jax.analysis import hexapod_view as hv
+from walknet_jax.analysis import notebook_widgets as nw
+from walknet_jax.analysis import plots
 from walknet_jax.legs import parse_mask
 
 PRESET = "tuned_mjx"

@@ -21,7 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-from walknet_jax import gait, legs, plots, presets, sweep, sweep_engine
+from walknet_jax import legs, presets, sweep, sweep_engine
+from walknet_jax.analysis import gait, plots
 from walknet_jax.sweep_spec import SweepSpec
 
 

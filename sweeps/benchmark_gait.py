@@ -25,8 +25,8 @@ from functools import partial
 import jax
 import numpy as np
 
-from walknet_jax import gait
-from walknet_jax import gait_device as gd
+from walknet_jax.analysis import gait
+from walknet_jax.analysis import gait_device as gd
 
 DT = 0.01
 PATTERNS = np.stack([gait.TRIPOD_PATTERN, gait.TETRAPOD_PATTERNS[0], gait.WAVE_PATTERN])

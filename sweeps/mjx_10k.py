@@ -25,7 +25,8 @@ from pathlib import Path
 
 import numpy as np
 
-from walknet_jax import legs, plots, presets, sweep, sweep_engine
+from walknet_jax import legs, presets, sweep, sweep_engine
+from walknet_jax.analysis import plots
 from walknet_jax.sweep_spec import Axis, SweepSpec
 
 

@@ -37,7 +37,8 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from walknet_jax import legs, plots, presets, sweep, sweep_engine
+from walknet_jax import legs, presets, sweep, sweep_engine
+from walknet_jax.analysis import plots
 from walknet_jax.sweep_spec import Axis, SweepSpec
 
 PRESET = "tuned_mjx"

@@ -30,7 +30,8 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from walknet_jax import plots, presets, sweep, sweep_engine
+from walknet_jax import presets, sweep, sweep_engine
+from walknet_jax.analysis import plots
 from walknet_jax.sweep_spec import Axis, SweepSpec
 from walknet_jax.types import RULE_NAMES
 

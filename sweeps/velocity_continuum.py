@@ -17,7 +17,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from walknet_jax import legs, plots, presets, sweep, sweep_engine
+from walknet_jax import legs, presets, sweep, sweep_engine
+from walknet_jax.analysis import plots
 from walknet_jax.sweep_spec import SweepSpec
 
 

@@ -155,7 +155,9 @@ def test_the_checks_see_what_they_claim():
     # cycle that passes through three modules.
     graph = import_graph()
     assert "walknet_jax.controller" in graph["walknet_jax.rollout"]
-    assert "walknet_jax.gait_device" in graph["walknet_jax.sweep_engine"]  # inside a function
+    assert (
+        "walknet_jax.analysis.gait_device" in graph["walknet_jax.sweep_engine"]
+    )  # inside a function
     assert "walknet_jax.bodies.terrain" in graph["walknet_jax.bodies.mjx_body"]
     assert cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
     assert cycles({"a": {"b"}, "b": set()}) == []

@@ -8,7 +8,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from walknet_jax import fit, fly, gait, gait_soft, presets, relax, rollout
+from walknet_jax import fit, fly, gait_soft, presets, relax, rollout
+from walknet_jax.analysis import gait
 from walknet_jax.types import Config
 
 pytestmark = pytest.mark.slow  # fits and CMA-ES runs (about 2 min on 2 cores)

@@ -6,7 +6,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from walknet_jax import gait
+from walknet_jax.analysis import gait
 
 DT = 0.01
 REQUIRED = [

@@ -14,7 +14,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from walknet_jax import gait, legs, presets, rollout, sweep
+from walknet_jax import legs, presets, rollout, sweep
+from walknet_jax.analysis import gait
 from walknet_jax.controller import posture
 from walknet_jax.types import Config
 

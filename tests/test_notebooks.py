@@ -21,9 +21,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from walknet_jax import hexapod_view as hv
 from walknet_jax import legs, presets
-from walknet_jax import notebook_widgets as nw
+from walknet_jax.analysis import hexapod_view as hv
+from walknet_jax.analysis import notebook_widgets as nw
 
 pytestmark = pytest.mark.slow  # executes all four notebooks (about 3 min on 2 cores)
 

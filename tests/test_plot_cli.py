@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from walknet_jax import cli, plot_cli, sweep_engine
-from walknet_jax import dataset_plots as dp
+from walknet_jax.analysis import dataset_plots as dp
 from walknet_jax.sweep_spec import SweepSpec
 
 SPEC = SweepSpec(

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from matplotlib.figure import Figure
 
-from walknet_jax import gait, plots
+from walknet_jax.analysis import gait, plots
 
 DT = 0.01
 UNIT = re.compile(r"\((s|m|m/s|–|count|cycles)\)")

@@ -18,8 +18,9 @@ import pandas as pd
 import pytest
 import xarray as xr
 
-from walknet_jax import cli, gait, legs, sweep_records, sweep_writer
+from walknet_jax import cli, legs, sweep_records, sweep_writer
 from walknet_jax import sweep_engine as E
+from walknet_jax.analysis import gait
 from walknet_jax.sweep_spec import Axis, SpecError, SweepSpec
 from walknet_jax.sweep_writer import ChunkWriter
 

@@ -6,7 +6,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from walknet_jax import gait, presets, rollout
+from walknet_jax import presets, rollout
+from walknet_jax.analysis import gait
 from walknet_jax.types import Config
 
 

@@ -193,7 +193,7 @@ def mjx_throughput(
 
 def plot_throughput(results: list[dict], path) -> None:
     """Throughput vs batch (log–log), closed loop and, for MJX, bare ``mjx.step``."""
-    from walknet_jax import plots
+    from walknet_jax.analysis import plots
 
     fig, ax = plots._axes(None, (5.5, 3.8))
     for body in sorted({r["body"] for r in results}):

@@ -98,7 +98,8 @@ def _config(args):
 
 
 def _figures(ds, summary, cfg, out: Path, transient: float, title: str) -> list[Path]:
-    from walknet_jax import legs, plots
+    from walknet_jax import legs
+    from walknet_jax.analysis import plots
 
     written = []
     dt = cfg.ctrl_dt * cfg.record_stride
@@ -138,7 +139,8 @@ def _figures(ds, summary, cfg, out: Path, transient: float, title: str) -> list[
 
 
 def cmd_run(args) -> int:
-    from walknet_jax import io, plots, sweep
+    from walknet_jax import sweep
+    from walknet_jax.analysis import io, plots
 
     cfg = _config(args)
     try:
@@ -251,7 +253,7 @@ def _sweep(args, masks, name: str) -> int:
     ds = sweep_engine.open_dataset(out)
     figures = _figures(ds, summary, cfg, out, args.transient, f"{args.preset}, {args.body}")
     if name == "amputation":
-        from walknet_jax import plots
+        from walknet_jax.analysis import plots
 
         walk = summary.assign(
             walks=(summary["fell"] == 0) & (summary["speed_mps"] > 0.5 * summary["velocity"])

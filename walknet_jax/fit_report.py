@@ -127,7 +127,7 @@ def plot(
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from walknet_jax import plots
+    from walknet_jax.analysis import plots
 
     fig, ax = plt.subplots(1, 3 if hard else 2, figsize=(15 if hard else 10, 3.6))
     hist = result.history

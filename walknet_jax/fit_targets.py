@@ -22,7 +22,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from walknet_jax import fly, gait, gait_soft, legs, presets, relax, rollout
+from walknet_jax import fly, gait_soft, legs, presets, relax, rollout
+from walknet_jax.analysis import gait
 from walknet_jax.fit import FitConfig, ParamSpec, apply_specs
 from walknet_jax.struct import get_path
 from walknet_jax.types import Config, Params

@@ -32,7 +32,8 @@ from pathlib import Path
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
-from walknet_jax import gait, legs, presets
+from walknet_jax import legs, presets
+from walknet_jax.analysis import gait
 from walknet_jax.types import Params
 
 CLIP_FILE = "spotlight_behavior_clip.npz"

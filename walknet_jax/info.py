@@ -30,7 +30,7 @@ DISTRIBUTIONS = (
 def version_line() -> str:
     """``walknet_jax <version> (git <sha>)``, without the git part outside a checkout."""
     import walknet_jax
-    from walknet_jax.io import git_sha
+    from walknet_jax.analysis.io import git_sha
 
     sha = git_sha()
     return f"walknet_jax {walknet_jax.__version__}" + ("" if sha == "unknown" else f" (git {sha})")
@@ -97,7 +97,7 @@ def collect() -> dict:
     import jax
 
     import walknet_jax
-    from walknet_jax.io import git_sha
+    from walknet_jax.analysis.io import git_sha
 
     return {
         "walknet_jax": walknet_jax.__version__,

@@ -7,8 +7,8 @@ Examples::
     walknet plot results/spec --kind delay31 --where 'amputated == "L2"' --color velocity
     walknet plot results/spec --kind footfall --run 12 --time 10:20
 
-The figure functions are in :mod:`walknet_jax.dataset_plots`; every axis is labelled with the
-unit the store gives the variable. Bad input (an unknown axis or metric, a ``--where`` that
+The figure functions are in :mod:`walknet_jax.analysis.dataset_plots`; every axis is labelled with
+the unit the store gives the variable. Bad input (an unknown axis or metric, a ``--where`` that
 selects nothing, a run without a swing record) gets a one-line error before anything is drawn.
 """
 
@@ -17,7 +17,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from walknet_jax import dataset_plots as dp
+from walknet_jax.analysis import dataset_plots as dp
 
 KINDS = ("map", "footfall", "delay31", "amputation")
 #: What ``--color`` shows when it is not given, per kind.

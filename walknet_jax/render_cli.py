@@ -84,7 +84,8 @@ def _check(args) -> tuple[Path, Path, np.ndarray]:
 
 
 def _trajectory(args, mask):
-    from walknet_jax import hexapod_view, legs, sweep
+    from walknet_jax import legs, sweep
+    from walknet_jax.analysis import hexapod_view
     from walknet_jax.types import Config
 
     params = presets.get_preset(args.preset, velocity=args.velocity)
@@ -115,7 +116,7 @@ def cmd_render(args) -> int:
         images, times = render.frames(traj, mask, args.width, args.height, args.fps, cfg.ctrl_dt)
         used = backend.message
     else:
-        from walknet_jax import hexapod_view
+        from walknet_jax.analysis import hexapod_view
 
         images, times = hexapod_view.stick_frames(
             traj, mask, args.width, args.height, args.fps, cfg.ctrl_dt

@@ -19,7 +19,8 @@ import pandas as pd
 from tqdm.auto import tqdm
 
 import walknet_jax
-from walknet_jax import gait, legs, presets
+from walknet_jax import legs, presets
+from walknet_jax.analysis import gait
 from walknet_jax.rollout import Record, rollout_batch
 from walknet_jax.types import Config, Params
 

@@ -47,15 +47,14 @@ import zarr
 from tqdm.auto import tqdm
 
 from walknet_jax import (
-    gait,
     host_devices,
-    io,
     legs,
     sweep_processes,
     sweep_program,
     sweep_records,
     sweep_writer,
 )
+from walknet_jax.analysis import gait, io
 from walknet_jax.struct import set_path
 from walknet_jax.sweep_spec import SweepError, SweepSpec
 from walknet_jax.sweep_writer import STORE, ChunkResult
@@ -206,7 +205,7 @@ def fetch(r: Runner, launched) -> ChunkResult:
     host = jax.device_get(out)  # the only device → host copy of the chunk
     r.timeline[c].append(time.perf_counter())
     b, k = runs.size, record_runs.size
-    from walknet_jax import gait_device
+    from walknet_jax.analysis import gait_device
 
     columns = (*gait_device.SUMMARY_COLUMNS, gait_device.OVERFLOW)
     summary = {name: np.asarray(host[name])[:b] for name in columns}
@@ -253,7 +252,7 @@ def run_in_memory(spec: SweepSpec, runs=None, chunk_size=None, devices=None) -> 
         (T_pose,) rad, ``start_phase`` (6,), ``fell`` and ``diverged`` (bool); and
         ``summary``, the runs' summary rows (DataFrame, DESIGN §6.1 columns).
     """
-    from walknet_jax import gait_device
+    from walknet_jax.analysis import gait_device
 
     plan = spec.plan()
     order = np.arange(plan.n_runs) if runs is None else np.asarray(runs, int)
@@ -271,7 +270,7 @@ def summary_dtypes() -> dict:
     """Store dtype of every summary column (``gait_device.SUMMARY_COLUMNS`` order, then
     ``events_overflow``): floats float32 (the device's precision), counts int32, flags uint8,
     gait classes text."""
-    from walknet_jax import gait_device
+    from walknet_jax.analysis import gait_device
 
     probe = gait.summarize(np.zeros((4, 6)), 0.01, body_x=np.zeros(4), transient=0.0)
     probe[gait_device.OVERFLOW] = False
@@ -526,7 +525,7 @@ def run_chunks(runner: Runner, group, out, todo, bar, on_chunk=None) -> None:
     """
     if not todo:
         return
-    from walknet_jax import gait_device
+    from walknet_jax.analysis import gait_device
 
     spec, plan, chunk_size = runner.spec, runner.plan, runner.chunk_size
     columns, dtypes = summary_columns(spec), summary_dtypes()

@@ -118,7 +118,7 @@ def summaries(rec: dict, leg_mask, dt: float, transient: float) -> dict:
     A diverged run's row is undefined: floats NaN, ``n_steps`` 0, gait classes
     ``'undefined'`` (``fell`` and ``diverged`` kept).
     """
-    from walknet_jax import gait_device
+    from walknet_jax.analysis import gait_device
 
     def one(sw, mask, body_x, margin, fell, diverged):
         return gait_device.summarize_flagged(

@@ -34,7 +34,8 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from walknet_jax import legs, plots, presets, rollout, sweep
+from walknet_jax import legs, presets, rollout, sweep
+from walknet_jax.analysis import plots
 from walknet_jax.bodies import mjx_body, mjx_diagnostics
 from walknet_jax.types import Config
 

@@ -457,7 +457,7 @@ def random_start_eval(fn, base, cfg, velocity, keys, pool, diagnose=False):
 
 
 def _summ(args):
-    from walknet_jax import gait
+    from walknet_jax.analysis import gait
 
     sw, x, margin, fell, div = args
     return gait.summarize(

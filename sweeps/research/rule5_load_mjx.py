@@ -24,7 +24,8 @@ import jax.numpy as jnp
 import numpy as np
 import pandas as pd
 
-from walknet_jax import gait, legs, presets, rollout, sweep
+from walknet_jax import legs, presets, rollout, sweep
+from walknet_jax.analysis import gait
 from walknet_jax.bodies import mjx_body
 from walknet_jax.types import Config
 

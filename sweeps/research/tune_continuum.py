@@ -30,7 +30,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from walknet_jax import gait, legs, presets, rollout, sweep
+from walknet_jax import legs, presets, rollout, sweep
+from walknet_jax.analysis import gait
 from walknet_jax.bodies import get_body
 from walknet_jax.struct import get_path, set_path
 from walknet_jax.types import Config

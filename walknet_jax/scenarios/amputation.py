@@ -46,7 +46,8 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from walknet_jax import gait, legs, plots, presets, rollout, sweep
+from walknet_jax import legs, presets, rollout, sweep
+from walknet_jax.analysis import gait, plots
 from walknet_jax.bodies import kinematic
 from walknet_jax.scenarios import ScenarioResult, scenario
 from walknet_jax.types import Config

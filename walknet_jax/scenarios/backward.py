@@ -32,8 +32,9 @@ import jax.numpy as jnp
 import numpy as np
 from matplotlib.figure import Figure
 
-from walknet_jax import gait, plots, presets, rollout
+from walknet_jax import presets, rollout
 from walknet_jax import types as T
+from walknet_jax.analysis import gait, plots
 from walknet_jax.controller import motivation, rules
 from walknet_jax.scenarios import ScenarioResult, scenario
 from walknet_jax.types import Config

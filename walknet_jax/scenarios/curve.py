@@ -25,7 +25,8 @@ import jax.numpy as jnp
 import numpy as np
 from matplotlib.figure import Figure
 
-from walknet_jax import controller, gait, presets, rollout
+from walknet_jax import controller, presets, rollout
+from walknet_jax.analysis import gait
 from walknet_jax.bodies import get_body
 from walknet_jax.scenarios import ScenarioResult, scenario
 from walknet_jax.types import RULE_NAMES, Config

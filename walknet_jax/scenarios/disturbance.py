@@ -59,7 +59,8 @@ import jax.numpy as jnp
 import numpy as np
 from matplotlib.figure import Figure
 
-from walknet_jax import gait, kinematics, legs, plots, presets, rollout
+from walknet_jax import kinematics, legs, presets, rollout
+from walknet_jax.analysis import gait, plots
 from walknet_jax.scenarios import ScenarioResult, pattern, scenario
 from walknet_jax.types import Config
 

@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from walknet_jax import gait
+from walknet_jax.analysis import gait
 
 PHASE_TOL = 0.1
 PERIOD_TOL = 0.15

@@ -46,7 +46,8 @@ import jax.numpy as jnp
 import numpy as np
 from matplotlib.figure import Figure
 
-from walknet_jax import controller, gait, kinematics, legs, presets
+from walknet_jax import controller, kinematics, legs, presets
+from walknet_jax.analysis import gait
 from walknet_jax.bodies import get_body
 from walknet_jax.scenarios import ScenarioResult, scenario
 from walknet_jax.types import Config

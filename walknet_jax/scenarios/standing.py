@@ -27,7 +27,8 @@ import jax.numpy as jnp
 import numpy as np
 from matplotlib.figure import Figure
 
-from walknet_jax import gait, kinematics, presets, rollout
+from walknet_jax import kinematics, presets, rollout
+from walknet_jax.analysis import gait
 from walknet_jax.scenarios import ScenarioResult, scenario
 from walknet_jax.types import Config
 

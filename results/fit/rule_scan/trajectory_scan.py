@@ -19,7 +19,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from walknet_jax import fit_recovery as fr
-from walknet_jax import gait, presets, rollout
+from walknet_jax import presets, rollout
+from walknet_jax.analysis import gait
 from walknet_jax.fit import ParamSpec, apply_specs
 from walknet_jax.types import Config
 

@@ -4,8 +4,9 @@ A sweep store (``DIR/dataset.zarr`` of ``walknet sweep …``, ``DIR/run.zarr`` o
 holds one row per run: the swept axes (``velocity``, ``amputated``, ``seed``, one column per
 ``SweepSpec`` axis) and the summary metrics (docs/design.md §6.1), each with its ``units``
 attribute, plus the runs' swing records. These functions turn such a store into the figures of
-:mod:`walknet_jax.plots` for any choice of axes, labelling every axis from the store's own units
-(``'1'`` is drawn as ``(–)``). ``walknet plot`` (:mod:`walknet_jax.plot_cli`) is their command line.
+:mod:`walknet_jax.analysis.plots` for any choice of axes, labelling every axis from the store's own
+units (``'1'`` is drawn as ``(–)``). ``walknet plot`` (:mod:`walknet_jax.plot_cli`) is their command
+line.
 
 Kinds: ``map`` (a metric against one axis, or a heat map over two axes), ``footfall`` (one run's
 swing record, seed Fig. 2), ``delay31`` (delay 3-1 against period, seed Fig. 6) and
@@ -23,7 +24,8 @@ import pandas as pd
 import xarray as xr
 from matplotlib.figure import Figure
 
-from walknet_jax import legs, plots
+from walknet_jax import legs
+from walknet_jax.analysis import plots
 from walknet_jax.sweep_spec import Axis
 
 #: Most distinct values per axis drawn as heat-map cells; more (random sampling) → a scatter.

@@ -22,7 +22,8 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from walknet_jax import gait, legs, plots, presets, sweep
+from walknet_jax import legs, presets, sweep
+from walknet_jax.analysis import gait, plots
 from walknet_jax.rollout import Record, rollout
 from walknet_jax.types import RULE_NAMES, Config, Params
 

@@ -1,6 +1,6 @@
 """Gait summary of one run inside a compiled program (DESIGN §6, §6.1): jit/vmap-able JAX.
 
-:func:`summarize` computes every column of :func:`walknet_jax.gait.summarize` (the numpy
+:func:`summarize` computes every column of :func:`walknet_jax.analysis.gait.summarize` (the numpy
 reference, whose module doc holds the definitions) from the same inputs, with the same
 semantics: medians pooled over legs and cycles, circular means of swing-onset phases relative
 to L1, TCS episodes of the tripod groups, strictly-later ipsilateral delays and the delay 3-1
@@ -10,7 +10,7 @@ NaN), ``standing`` when no cycle completes, NaN exactly where the reference give
 
 How (all shapes static, nothing branches on traced values):
 
-- The (T, 6) swing record is packed into 32-sample words (:mod:`walknet_jax.bitset`): swing
+- The (T, 6) swing record is packed into 32-sample words (:mod:`walknet_jax.analysis.bitset`): swing
   onsets, tripod-group "any leg" / "all three legs" in swing and their onsets are word logic.
 - Event buffers of fixed size: per leg the lift-offs at or after the transient (``capacity``
   slots), per tripod group the episode starts (any-leg onsets) at or after it (3 × capacity:
@@ -54,7 +54,7 @@ import jax.numpy as jnp
 import numpy as np
 import pandas as pd
 
-from walknet_jax import bitset, gait, gait_events
+from walknet_jax.analysis import bitset, gait, gait_events
 from walknet_jax.legs import LEG_NAMES, N_LEGS
 
 #: The columns of :func:`gait.summarize`, in its order.

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from walknet_jax import gait
+from walknet_jax.analysis import gait
 from walknet_jax.legs import LEG_NAMES, N_LEGS
 
 DPI = 150

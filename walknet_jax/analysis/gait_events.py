@@ -1,12 +1,12 @@
-"""Events of one swing record for the compiled gait summary (:mod:`walknet_jax.gait_device`).
+"""Events of one swing record for the compiled gait summary (:mod:`gait_device`).
 
-:func:`read` packs a (T, 6) record into 32-sample words (:mod:`walknet_jax.bitset`) and reads
-the fixed-size event buffers: per leg the lift-offs (swing onsets) at or after the first
-post-transient sample, per tripod group the episode starts (onsets of "some leg of the group
-in swing") at or after it. :func:`queries` answers, in one batched gather, every question the
-metrics ask of them (rank queries on the words: swing samples within a cycle, the next onset of
-another leg, any-/all-in-swing samples within an episode), and :func:`middle` gives exact
-medians by bisection. Definitions: :mod:`walknet_jax.gait`; sizing: :mod:`gait_device`.
+:func:`read` packs a (T, 6) record into 32-sample words (:mod:`walknet_jax.analysis.bitset`) and
+reads the fixed-size event buffers: per leg the lift-offs (swing onsets) at or after the first
+post-transient sample, per tripod group the episode starts (onsets of "some leg of the group in
+swing") at or after it. :func:`queries` answers, in one batched gather, every question the metrics
+ask of them (rank queries on the words: swing samples within a cycle, the next onset of another leg,
+any-/all-in-swing samples within an episode), and :func:`middle` gives exact medians by bisection.
+Definitions: :mod:`walknet_jax.analysis.gait`; sizing: :mod:`gait_device`.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from walknet_jax import bitset
+from walknet_jax.analysis import bitset
 from walknet_jax.legs import N_LEGS, TRIPOD_GROUPS
 
 #: Hind, middle and front leg of the left and the right side (ipsilateral delays).
