@@ -21,9 +21,10 @@ from pathlib import Path
 
 import numpy as np
 
-from walknet_jax import legs, presets, sweep, sweep_engine
+from walknet_jax import legs, presets, sweep
 from walknet_jax.analysis import gait, plots
-from walknet_jax.sweep_spec import SweepSpec
+from walknet_jax.sweep import engine as sweep_engine
+from walknet_jax.sweep.spec import SweepSpec
 
 
 def walks(summary) -> np.ndarray:

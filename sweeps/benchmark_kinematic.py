@@ -11,7 +11,8 @@ import argparse
 import datetime
 import json
 
-from walknet_jax import benchmark, host_devices
+from walknet_jax import host_devices
+from walknet_jax.sweep import benchmark
 
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 parser.add_argument("--batches", default="1,256,4096")

@@ -39,8 +39,9 @@ import jax.numpy as jnp
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from walknet_jax import benchmark, presets
+from walknet_jax import presets
 from walknet_jax.bodies import mjx_body
+from walknet_jax.sweep import benchmark
 from walknet_jax.types import Commands, Config
 
 MODES = ("bare", "body", "closed")

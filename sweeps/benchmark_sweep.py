@@ -2,7 +2,7 @@
 
 In one process: ``benchmark``'s closed-loop timing (``walknet bench``: best of 2 calls after
 compiling; kinematic at the sweep's duration, MJX at ``--bench-duration`` and scaled to the
-sweep's) at a batch of the sweep's chunk size, then ``sweep_engine.run_spec`` of the whole
+sweep's) at a batch of the sweep's chunk size, then ``sweep.engine.run_spec`` of the whole
 sweep into a fresh store (compile, simulate, analyse on the device, write), then one chunk of
 the compiled sweep program timed alone. Prints env-steps/s of both and their ratio, compile
 time, the share of the sweep's wall time spent outside the compiled program (wall − compile
@@ -102,8 +102,8 @@ def cpu_seconds() -> float:
 def bench(spec, batch: int, bench_duration: float | None) -> dict:
     """Closed loop alone at ``batch`` (as ``walknet bench``), scaled to the sweep's duration;
     then one more (compiled) call timed in CPU seconds."""
-    from walknet_jax import benchmark
     from walknet_jax.rollout import rollout_batch
+    from walknet_jax.sweep import benchmark
     from walknet_jax.types import Config
 
     d = min(bench_duration or spec.duration, spec.duration)
@@ -132,7 +132,7 @@ def bench(spec, batch: int, bench_duration: float | None) -> dict:
 def chunk_seconds(spec, chunk: int) -> tuple[float, float]:
     """One chunk of the (already compiled) sweep program, timed alone: (best wall of 2, s;
     CPU µs per env-step of the last call)."""
-    from walknet_jax import sweep_engine as E
+    from walknet_jax.sweep import engine as E
 
     runner = E.prepare(spec, spec.plan(), chunk)
     best = float("inf")
@@ -144,7 +144,7 @@ def chunk_seconds(spec, chunk: int) -> tuple[float, float]:
 
 
 def measure(args) -> dict:
-    from walknet_jax import sweep_engine as E
+    from walknet_jax.sweep import engine as E
 
     spec = sweep_spec(args.sweep, args.small, args.duration)
     if args.records:

@@ -25,9 +25,10 @@ from pathlib import Path
 
 import numpy as np
 
-from walknet_jax import legs, presets, sweep, sweep_engine
+from walknet_jax import legs, presets, sweep
 from walknet_jax.analysis import plots
-from walknet_jax.sweep_spec import Axis, SweepSpec
+from walknet_jax.sweep import engine as sweep_engine
+from walknet_jax.sweep.spec import Axis, SweepSpec
 
 
 def gain_vectors(preset: str, rules=(0, 1, 2), factors=(0.0, 0.5, 1.5, 2.0)) -> list[list[float]]:

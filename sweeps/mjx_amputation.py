@@ -37,9 +37,10 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from walknet_jax import legs, presets, sweep, sweep_engine
+from walknet_jax import legs, presets, sweep
 from walknet_jax.analysis import plots
-from walknet_jax.sweep_spec import Axis, SweepSpec
+from walknet_jax.sweep import engine as sweep_engine
+from walknet_jax.sweep.spec import Axis, SweepSpec
 
 PRESET = "tuned_mjx"
 KINEMATIC_MATRIX = Path("results/scenarios/amputation/walk_matrix.csv")

@@ -30,9 +30,10 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from walknet_jax import presets, sweep, sweep_engine
+from walknet_jax import presets, sweep
 from walknet_jax.analysis import plots
-from walknet_jax.sweep_spec import Axis, SweepSpec
+from walknet_jax.sweep import engine as sweep_engine
+from walknet_jax.sweep.spec import Axis, SweepSpec
 from walknet_jax.types import RULE_NAMES
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))

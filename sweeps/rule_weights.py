@@ -26,9 +26,10 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from walknet_jax import presets, sweep, sweep_engine
+from walknet_jax import presets, sweep
 from walknet_jax.analysis import plots
-from walknet_jax.sweep_spec import Axis, SweepSpec
+from walknet_jax.sweep import engine as sweep_engine
+from walknet_jax.sweep.spec import Axis, SweepSpec
 from walknet_jax.types import RULE_NAMES
 
 GAITS = ("wave", "tetrapod", "tripod", "irregular", "standing")

@@ -17,9 +17,10 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from walknet_jax import legs, presets, sweep, sweep_engine
+from walknet_jax import legs, presets, sweep
 from walknet_jax.analysis import plots
-from walknet_jax.sweep_spec import SweepSpec
+from walknet_jax.sweep import engine as sweep_engine
+from walknet_jax.sweep.spec import SweepSpec
 
 
 def build_spec(args) -> SweepSpec:

@@ -156,7 +156,7 @@ def test_the_checks_see_what_they_claim():
     graph = import_graph()
     assert "walknet_jax.controller" in graph["walknet_jax.rollout"]
     assert (
-        "walknet_jax.analysis.gait_device" in graph["walknet_jax.sweep_engine"]
+        "walknet_jax.analysis.gait_device" in graph["walknet_jax.sweep.engine"]
     )  # inside a function
     assert "walknet_jax.bodies.terrain" in graph["walknet_jax.bodies.mjx_body"]
     assert cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]

@@ -27,10 +27,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from walknet_jax import sweep_engine as E
 from walknet_jax.analysis import gait
 from walknet_jax.analysis import gait_device as gd
-from walknet_jax.sweep_spec import Axis, SweepSpec
+from walknet_jax.sweep import engine as E
+from walknet_jax.sweep.spec import Axis, SweepSpec
 
 DT, TRANSIENT, DURATION = 0.01, 2.0, 8.0
 T = round(DURATION / DT)

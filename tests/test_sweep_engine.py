@@ -16,8 +16,8 @@ import pytest
 import xarray as xr
 import zarr
 
-from walknet_jax import sweep_engine as E
-from walknet_jax.sweep_spec import Axis, SpecError, SweepSpec, load_spec
+from walknet_jax.sweep import engine as E
+from walknet_jax.sweep.spec import Axis, SpecError, SweepSpec, load_spec
 
 ROOT = Path(__file__).resolve().parent.parent
 #: 5 velocities × 4 start postures = 20 runs of 1 s; chunks of 7 → 7 + 7 + 6 (last one padded).
@@ -102,8 +102,8 @@ def test_config_identical_alone_in_chunk_of_7_and_256(ref):
 
 SHARDED_CHILD = """
 import json, sys, jax
-from walknet_jax import sweep_engine as E
-from walknet_jax.sweep_spec import SweepSpec
+from walknet_jax.sweep import engine as E
+from walknet_jax.sweep.spec import SweepSpec
 get, spread = jax.device_get, []
 def device_get(out):  # record over how many devices each chunk's outputs lie
     spread.append(len(out["swinging"].sharding.device_set))
@@ -139,8 +139,8 @@ def test_sharded_over_4_fake_cpu_devices(ref, tmp_path):
 
 SLOW_CHILD = """
 import json, sys, time, zarr
-from walknet_jax import sweep_engine as E
-from walknet_jax.sweep_spec import SweepSpec
+from walknet_jax.sweep import engine as E
+from walknet_jax.sweep.spec import SweepSpec
 slow = zarr.Array.__setitem__
 def setitem(self, key, value):  # ~2 s of writes per chunk: the kill lands inside a chunk
     time.sleep(0.04)

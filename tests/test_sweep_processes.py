@@ -20,9 +20,12 @@ import numpy as np
 import pytest
 import zarr
 
-from walknet_jax import sweep_engine, sweep_join, sweep_launch, sweep_lease
-from walknet_jax.sweep_processes import ProcessError
-from walknet_jax.sweep_spec import SweepSpec
+from walknet_jax.sweep import engine as sweep_engine
+from walknet_jax.sweep import join as sweep_join
+from walknet_jax.sweep import launch as sweep_launch
+from walknet_jax.sweep import lease as sweep_lease
+from walknet_jax.sweep.processes import ProcessError
+from walknet_jax.sweep.spec import SweepSpec
 
 pytestmark = pytest.mark.slow  # starts several processes, each compiling its own programs
 

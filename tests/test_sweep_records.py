@@ -18,11 +18,13 @@ import pandas as pd
 import pytest
 import xarray as xr
 
-from walknet_jax import cli, legs, sweep_records, sweep_writer
-from walknet_jax import sweep_engine as E
+from walknet_jax import cli, legs
 from walknet_jax.analysis import gait
-from walknet_jax.sweep_spec import Axis, SpecError, SweepSpec
-from walknet_jax.sweep_writer import ChunkWriter
+from walknet_jax.sweep import engine as E
+from walknet_jax.sweep import records as sweep_records
+from walknet_jax.sweep import writer as sweep_writer
+from walknet_jax.sweep.spec import Axis, SpecError, SweepSpec
+from walknet_jax.sweep.writer import ChunkWriter
 
 pytestmark = pytest.mark.slow  # sweeps in every records mode, a SIGKILL and resume
 

@@ -14,9 +14,10 @@ from pathlib import Path
 
 import numpy as np
 
-from walknet_jax import cli_args, presets, sweep_join
+from walknet_jax import cli_args, presets
 from walknet_jax.cli_args import UsageError
-from walknet_jax.sweep_records import HELP as RECORDS_HELP
+from walknet_jax.sweep import join as sweep_join
+from walknet_jax.sweep.records import HELP as RECORDS_HELP
 
 PRESET_HELP = (
     f"parameter preset: {', '.join(presets.PRESETS)} (default {presets.DEFAULT_PRESET!r}, the preset "
@@ -189,9 +190,11 @@ def cmd_run(args) -> int:
 
 
 def _run_engine(spec, out: Path, args, replace_other: bool):
-    """``sweep_engine.run_spec`` with the CLI's errors; ``replace_other``: a store of another
+    """``sweep.engine.run_spec`` with the CLI's errors; ``replace_other``: a store of another
     spec in ``out`` is replaced (else refused)."""
-    from walknet_jax import sweep_engine, sweep_lease, sweep_processes
+    from walknet_jax.sweep import engine as sweep_engine
+    from walknet_jax.sweep import lease as sweep_lease
+    from walknet_jax.sweep import processes as sweep_processes
 
     overwrite = getattr(args, "overwrite", False)
     if replace_other and not overwrite:
@@ -216,8 +219,9 @@ def _speed_line(res) -> str:
 def _sweep(args, masks, name: str) -> int:
     import jax
 
-    from walknet_jax import legs, sweep, sweep_engine
-    from walknet_jax.sweep_spec import SpecError, SweepSpec
+    from walknet_jax import legs, sweep
+    from walknet_jax.sweep import engine as sweep_engine
+    from walknet_jax.sweep.spec import SpecError, SweepSpec
 
     cfg = _config(args)
     spec = args.velocities
@@ -285,8 +289,9 @@ def cmd_sweep(args) -> int:
 
 
 def cmd_sweep_spec(args) -> int:
-    from walknet_jax import sweep_engine, sweep_launch
-    from walknet_jax.sweep_spec import SpecError, SweepSpec, load_spec
+    from walknet_jax.sweep import engine as sweep_engine
+    from walknet_jax.sweep import launch as sweep_launch
+    from walknet_jax.sweep.spec import SpecError, SweepSpec, load_spec
 
     out = Path(args.out)
     if args.processes is not None:  # N local processes of this command (docs/multiprocess.md)
@@ -315,7 +320,7 @@ def cmd_sweep_spec(args) -> int:
 
 
 def cmd_bench(args) -> int:
-    from walknet_jax import benchmark
+    from walknet_jax.sweep import benchmark
 
     results = []
     for batch in args.batch:  # a list of batch sizes ≥ 1 (cli_args.batch_list)
@@ -446,7 +451,7 @@ def _add_sweep_spec(sw_sub) -> None:
     spec = sw_sub.add_parser(
         "spec",
         help="generic sweep from a JSON SweepSpec file (chunked, sharded, resumable)",
-        description="Run the sweep a JSON file describes (fields of walknet_jax.sweep_spec."
+        description="Run the sweep a JSON file describes (fields of walknet_jax.sweep.spec."
         "SweepSpec) into DIR/dataset.zarr, DIR/summary.csv and DIR/spec.json.",
         epilog="Resume: re-running the same command after an interruption skips the finished "
         "chunks and yields the identical dataset. A store made by a different spec is refused "

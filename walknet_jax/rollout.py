@@ -181,7 +181,7 @@ def rollout(params: Params, cfg: Config, key: jax.Array | int = 0) -> Record:
 def rollout_batch(params: Params, cfg: Config, keys: jax.Array) -> Record:
     """Jitted, vmapped rollout over the leading axis of ``params`` leaves and ``keys``.
 
-    Every leaf of ``params`` must carry the batch axis (use ``sweep.broadcast_params``).
+    Every leaf of ``params`` must carry the batch axis (use ``batch_params``).
     ``cfg`` is first specialised to concrete ``params`` over the whole batch (as ``rollout``).
     With several CPU devices the batch is sharded over them (``host_sharded``).
     """

@@ -26,7 +26,7 @@ from matplotlib.figure import Figure
 
 from walknet_jax import legs
 from walknet_jax.analysis import plots
-from walknet_jax.sweep_spec import Axis
+from walknet_jax.sweep.spec import Axis
 
 #: Most distinct values per axis drawn as heat-map cells; more (random sampling) → a scatter.
 MAX_CELLS = 40

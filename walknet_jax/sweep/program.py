@@ -58,7 +58,7 @@ class Layout:
         dt: record interval, s; transient: s discarded before statistics.
         records: ``'none'``, ``'all'`` (every lane), ``'subset'`` (the lanes
             ``record_lanes``) or ``'full'`` (every lane, also ``body_x``,
-            ``stability_margin``, ``fell``, ``diverged``: ``sweep_engine.run_in_memory``).
+            ``stability_margin``, ``fell``, ``diverged``: ``sweep.engine.run_in_memory``).
         batch: the batch axis' ``NamedSharding`` over the devices.
     """
 

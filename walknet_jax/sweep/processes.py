@@ -14,12 +14,12 @@ Where the settings come from (first found): the flags ``--coordinator HOST:PORT`
 as JAX detects them (``SLURM_NTASKS`` > 1 …; JAX then picks the coordinator, and one GPU per
 task from ``SLURM_LOCALID``). Nothing found, or N = 1: one process, no ``jax.distributed``.
 
-How :func:`~walknet_jax.sweep_engine.run_spec` runs under N processes (:func:`coordinated`,
+How :func:`~walknet_jax.sweep.engine.run_spec` runs under N processes (:func:`coordinated`,
 :func:`share`, :func:`finish`; messages travel through the coordination service's key-value
 store, which needs no cross-process device collectives):
 
 1. all processes check that they run the same spec (hash) with the same ``overwrite``;
-2. process 0 takes the directory's lease (``sweep_lease``: one live sweep per directory), opens
+2. process 0 takes the directory's lease (``sweep.lease``: one live sweep per directory), opens
    or creates the store and lists its unfinished chunks; the others wait, then open the store;
 3. once every process has opened it, process ``p`` takes unfinished chunks ``p, p + N, …``;
 4. after every process has written its chunks, process 0 checks that all done flags are set
@@ -43,9 +43,9 @@ from pathlib import Path
 
 import jax
 
-from walknet_jax import sweep_lease
-from walknet_jax.sweep_spec import SweepError
-from walknet_jax.sweep_writer import STORE
+from walknet_jax.sweep import lease as sweep_lease
+from walknet_jax.sweep.spec import SweepError
+from walknet_jax.sweep.writer import STORE
 
 ENV_COORDINATOR, ENV_COUNT, ENV_ID = (
     "JAX_COORDINATOR_ADDRESS",
@@ -233,7 +233,7 @@ _CURRENT: list[Processes | None] = [None]
 
 
 def set_current(procs: Processes) -> None:
-    """Make ``procs`` this process's place in every following sweep (``sweep_join.connect``)."""
+    """Make ``procs`` this process's place in every following sweep (``sweep.join.connect``)."""
     _CURRENT[0] = procs
 
 

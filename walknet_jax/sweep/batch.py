@@ -4,7 +4,7 @@ A sweep flattens its axes into one ``run`` axis. Each run's start posture comes 
 ``fold_in(key(seed), global_index)``, so a run's result never depends on chunking or batch size.
 Runs are executed in chunks of one compiled, vmapped rollout (the last chunk padded), with a
 progress bar. The chunked / sharded / resumable engine with zarr regions and on-device gait
-summaries is ``sweep_engine`` (what ``walknet sweep velocity / amputation / spec`` use); this
+summaries is ``sweep.engine`` (what ``walknet sweep velocity / amputation / spec`` use); this
 module keeps whole Records in memory (tests, notebooks, scripts that need every field).
 """
 
@@ -18,7 +18,6 @@ import numpy as np
 import pandas as pd
 from tqdm.auto import tqdm
 
-import walknet_jax
 from walknet_jax import legs, presets
 from walknet_jax.analysis import gait
 from walknet_jax.rollout import Record, rollout_batch
@@ -204,7 +203,7 @@ def sweep(
     """Velocity × amputation × start-posture sweep in memory (``walknet_jax.sweep``).
 
     :func:`grid`, :func:`run_batched` and :func:`summarize_record` in one call; for sweeps too
-    large for memory, resumable on disk, use ``sweep_engine.run_spec``.
+    large for memory, resumable on disk, use ``sweep.engine.run_spec``.
 
     Args:
         params: base parameters of one hexapod, or a preset name (``presets.PRESETS``).
@@ -228,6 +227,3 @@ def sweep(
     record = run_batched(batched, cfg, chunk_size, progress, seed)
     transient = default_transient(cfg.duration) if transient is None else transient
     return summarize_record(record, cfg, table, preset, transient), record
-
-
-walknet_jax.callable_module(__name__)  # walknet_jax.sweep(...) calls sweep() above

@@ -22,7 +22,7 @@ import time
 from pathlib import Path
 
 from walknet_jax import host_devices
-from walknet_jax.sweep_processes import ENV_COORDINATOR, ENV_COUNT, ENV_ID, PORT_IN_USE
+from walknet_jax.sweep.processes import ENV_COORDINATOR, ENV_COUNT, ENV_ID, PORT_IN_USE
 
 #: Seconds between SIGTERM and SIGKILL when the launcher stops its children.
 STOP_GRACE_S = 10.0

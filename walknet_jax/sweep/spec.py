@@ -26,9 +26,10 @@ import jax
 import numpy as np
 import pandas as pd
 
-from walknet_jax import legs, presets, sweep_records
+from walknet_jax import legs, presets
 from walknet_jax.struct import get_path, set_path
-from walknet_jax.sweep import MAX_SPEED
+from walknet_jax.sweep import records as sweep_records
+from walknet_jax.sweep.batch import MAX_SPEED
 from walknet_jax.types import Config, Params
 
 SAMPLING = ("grid", "list", "random")
@@ -145,7 +146,7 @@ class SweepSpec:
         sampling: ``'grid'``, ``'list'`` (axes zipped; length-1 axes broadcast) or ``'random'``.
         n_samples: configurations drawn by ``'random'`` sampling (each × ``seeds``).
         allow_nonfinite: let axis values be NaN/inf (robustness tests of the divergence flag).
-        records: which runs keep full records (``sweep_records``): ``None`` (default: all
+        records: which runs keep full records (``sweep.records``): ``None`` (default: all
             below 100,000 runs, else a few for the footfall figures), ``'none'``, ``'all'``,
             ``'every K'``, ``'runs I,J,…'`` or a list of run indices.
     """
@@ -210,7 +211,7 @@ class SweepSpec:
     def hash(self) -> str:
         """16 hex digits of the SHA-256 of the canonical JSON (order and float-format stable).
 
-        ``records`` enters as what it stores (``sweep_records.canonical``), and not at all
+        ``records`` enters as what it stores (``sweep.records.canonical``), and not at all
         where every run keeps its records: choices that store the same data hash the same.
         """
         d = self.to_dict()

@@ -1,7 +1,7 @@
 """Joining the processes of a sweep: ``jax.distributed.initialize`` with clear errors.
 
 :func:`settings` finds the coordinator, the process count and this process's id (flags, then
-environment, then SLURM / Open MPI as JAX detects them; see ``sweep_processes``);
+environment, then SLURM / Open MPI as JAX detects them; see ``sweep.processes``);
 :func:`connect` calls ``jax.distributed.initialize`` (before anything starts JAX's backends)
 and checks that all processes were started for the same count. JAX's own join ends the
 process with a multi-line fatal log when it times out; :func:`connect` waits for it in a
@@ -21,7 +21,7 @@ import threading
 
 import jax
 
-from walknet_jax import sweep_processes as P
+from walknet_jax.sweep import processes as P
 
 
 class JoinFailed(P.ProcessError):
@@ -183,7 +183,7 @@ def connect(coordinator=None, num_processes=None, process_id=None, join_timeout=
         join_timeout: seconds to wait for all processes (default :data:`JOIN_TIMEOUT_S`).
 
     Returns:
-        this process's :class:`~walknet_jax.sweep_processes.Processes` (one process: count 1).
+        this process's :class:`~walknet_jax.sweep.processes.Processes` (one process: count 1).
 
     Raises:
         ProcessError: inconsistent settings or different process counts;
@@ -239,7 +239,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def connect_cli(args) -> P.Processes:
     """:func:`connect` from ``walknet sweep spec`` flags; errors end the process with one line
-    (status 1; :data:`~walknet_jax.sweep_processes.PORT_IN_USE` when the port is taken)."""
+    (status 1; :data:`~walknet_jax.sweep.processes.PORT_IN_USE` when the port is taken)."""
     try:
         return connect(args.coordinator, args.num_processes, args.process_id, args.join_timeout)
     except JoinFailed as err:

@@ -1,9 +1,9 @@
 """Sweep engine: a SweepSpec executed in chunks of compiled, sharded programs, into zarr.
 
-DESIGN §8–9. The runs of a :class:`~walknet_jax.sweep_spec.SweepSpec` are cut into chunks of
+DESIGN §8–9. The runs of a :class:`~walknet_jax.sweep.spec.SweepSpec` are cut into chunks of
 ``chunk_size`` runs (a multiple of the local device count; the last chunk is padded by
 repeating its last run). Every chunk goes through the same two jitted programs
-(``sweep_program``: the vmapped closed loops, then the gait analysis of every run, both on the
+(``sweep.program``: the vmapped closed loops, then the gait analysis of every run, both on the
 device), their batch axis sharded over all local devices (``jax.make_mesh`` +
 ``NamedSharding``): one compilation per sweep (:func:`compile_count` counts them). Run ``i``
 uses ``fold_in(key(seed), i)`` for its start posture, so its result does not depend on chunking
@@ -11,9 +11,9 @@ or device count.
 
 Pipeline (:func:`run_chunks`): :func:`prepare` compiles while the store's template is written;
 :func:`launch` dispatches chunk k + 1 before :func:`fetch` waits for chunk k, and a background
-writer (``sweep_writer``) writes chunk k − 1 and then its done flags, so neither the host's
+writer (``sweep.writer``) writes chunk k − 1 and then its done flags, so neither the host's
 copies nor the zarr writes hold up the device. Only the summary rows and the chosen records
-(``SweepSpec.records``, ``sweep_records``) leave the device.
+(``SweepSpec.records``, ``sweep.records``) leave the device.
 
 Storage (``OUT/dataset.zarr``, zarr format 2, readable with ``xarray.open_zarr``): a template
 with every variable is written first, then each chunk's region, then its ``done`` flags (one
@@ -22,7 +22,7 @@ the identical dataset; a store made by a different spec (other hash) is refused.
 summary metrics (DESIGN §6.1) are (run,) variables of the store and ``OUT/summary.csv`` (and
 ``summary.parquet`` when pyarrow is installed); ``has_record`` says which runs have records.
 
-Under N processes (``jax.distributed``; ``sweep_processes``, ``docs/multiprocess.md``) every
+Under N processes (``jax.distributed``; ``sweep.processes``, ``docs/multiprocess.md``) every
 process runs its share of the chunks on its local devices into the same store; the store does
 not depend on the process count, and a resume may use any count.
 """
@@ -46,18 +46,15 @@ import xarray as xr
 import zarr
 from tqdm.auto import tqdm
 
-from walknet_jax import (
-    host_devices,
-    legs,
-    sweep_processes,
-    sweep_program,
-    sweep_records,
-    sweep_writer,
-)
+from walknet_jax import host_devices, legs
 from walknet_jax.analysis import gait, io
 from walknet_jax.struct import set_path
-from walknet_jax.sweep_spec import SweepError, SweepSpec
-from walknet_jax.sweep_writer import STORE, ChunkResult
+from walknet_jax.sweep import processes as sweep_processes
+from walknet_jax.sweep import program as sweep_program
+from walknet_jax.sweep import records as sweep_records
+from walknet_jax.sweep import writer as sweep_writer
+from walknet_jax.sweep.spec import SweepError, SweepSpec
+from walknet_jax.sweep.writer import STORE, ChunkResult
 
 #: One background thread: a sweep's compilation runs while its store is created.
 _BACKGROUND = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="sweep-prepare")
@@ -112,7 +109,7 @@ class Runner:
             between runs are replaced per chunk); seed: () uint32 on the devices.
         has_record: (n_runs,) bool, runs that keep records; lanes: record lanes per chunk (R).
         compile_s: seconds spent tracing and compiling the chunk programs (0: cached).
-        programs: the compiled ``(simulate, analyse)`` pair (``sweep_program.compile_chunk``).
+        programs: the compiled ``(simulate, analyse)`` pair (``sweep.program.compile_chunk``).
         timeline: chunk → [dispatch began, dispatch returned, fetch returned], s of
             ``time.perf_counter()`` (for one chunk, the last two bracket its device time).
     """
@@ -382,7 +379,7 @@ class SweepResult:
         wall_s: wall time of this call, s; runs_per_s: runs executed per second of it.
         compiles: traces of the chunk program during this call (1 for a fresh process).
         compile_s: seconds of that tracing and compiling (part of ``wall_s``).
-        records: which runs kept full records (``sweep_records.canonical``).
+        records: which runs kept full records (``sweep.records.canonical``).
         env_steps_per_s: control steps of one hexapod executed per second of ``wall_s``.
         timeline: per chunk run, s since the call began: [its dispatch began, returned, its
             fetch returned].
@@ -521,7 +518,7 @@ def run_chunks(runner: Runner, group, out, todo, bar, on_chunk=None) -> None:
     """Simulate, fetch and write the chunks ``todo`` of ``runner``'s sweep into ``group``.
 
     The device runs chunk k + 1 while the host fetches chunk k and a background
-    :class:`~walknet_jax.sweep_writer.ChunkWriter` writes chunk k − 1 (then its done flags).
+    :class:`~walknet_jax.sweep.writer.ChunkWriter` writes chunk k − 1 (then its done flags).
     """
     if not todo:
         return
