@@ -22,8 +22,8 @@
 #   hard steps, so its outputs are piecewise constant in the parameters. `Config(soft=True)`
 #   replaces every step by a sigmoid of temperature `tau_soft`; `relax.simulate_window` runs a
 #   warm-up (cut from the gradient) and then a *truncated window* the loss looks at.
-# * `gait_soft` — differentiable gait statistics of that window (period, swing, duty, phases).
-# * `fit_targets` — fit problems: free parameters with bounds (`fit.ParamSpec`), targets, loss.
+# * `fit.soft_gait` — differentiable gait statistics of that window (period, swing, duty, phases).
+# * `fit.targets` — fit problems: free parameters with bounds (`fit.ParamSpec`), targets, loss.
 # * `fit.fit` — Adam with gradient clipping on bounded parameters, several random starts at
 #   once (vmapped), early stopping. Its default gradient is a **smoothed (evolution-strategies)
 #   estimate**: automatic derivatives through a closed loop of switching units explode beyond
@@ -49,8 +49,10 @@ import pandas as pd
 from IPython.display import display
 from matplotlib.figure import Figure
 
-from walknet_jax import fit, fit_targets, fly
+from walknet_jax import fit
 from walknet_jax.analysis import notebook_widgets as nw
+from walknet_jax.fit import fly
+from walknet_jax.fit import targets as fit_targets
 
 SIZE = nw.sizes()
 WINDOW = fit_targets.Window(tau_soft=0.1, warmup=SIZE.fit_warmup, window=SIZE.fit_window)
@@ -91,7 +93,7 @@ display(table.round(4))
 # loss sees only swing, stance, period and speed, and the PEP shift is not identifiable from
 # them even with 8 starts (`results/fit/README.md`). Rule parameters are recovered from richer
 # data: `walknet fit --target synthetic` fits the rule-1 gain, rule-2 window start and rule-3
-# gain to foot-x and swing trajectories of short windows (`fit_recovery.py`).
+# gain to foot-x and swing trajectories of short windows (`fit/recovery.py`).
 #
 # The loss of every start (lowest so far), and its wall time:
 

@@ -8,8 +8,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from walknet_jax import fit, fly, gait_soft, presets, relax, rollout
+from walknet_jax import fit, presets, rollout
 from walknet_jax.analysis import gait
+from walknet_jax.fit import fly, relax, soft_gait
 from walknet_jax.types import Config
 
 pytestmark = pytest.mark.slow  # fits and CMA-ES runs (about 2 min on 2 cores)
@@ -85,7 +86,7 @@ def test_soft_statistics_match_gait_py(phases, duty, jitter):
     hard = gait.summarize(sw, 0.01, transient=0.0)
     soft = {
         k: float(v)
-        for k, v in gait_soft.soft_summary(jnp.asarray(sw), 0.01).items()
+        for k, v in soft_gait.soft_summary(jnp.asarray(sw), 0.01).items()
         if jnp.ndim(v) == 0
     }
     assert _deviation(soft, hard) < 0.02
@@ -94,25 +95,25 @@ def test_soft_statistics_match_gait_py(phases, duty, jitter):
     assert abs(soft["delay31_s"] - hard["delay31_s"]) < 0.03 * hard["period_s"]
     for a, b, ev in ((2, 1, "stance"), (1, 0, "swing"), (0, 3, "stance")):
         h = gait.coupling_efficacy(sw, 0.01, a, b, sender_event=ev, transient=0.0)
-        s = float(gait_soft.coupling_efficacy(jnp.asarray(sw), 0.01, a, b, (0.0, 0.3), ev))
+        s = float(soft_gait.coupling_efficacy(jnp.asarray(sw), 0.01, a, b, (0.0, 0.3), ev))
         assert abs(h - s) < 0.06, (a, b, ev, h, s)
 
 
 def test_duerr_efficacy_ideal_tripod():
     sw = jnp.asarray(_pattern((0, 0.5, 0, 0.5, 0, 0.5), 0.6))
     # Rule 1: L1 never starts a swing while L2 swings → inhibitory efficacy 1.
-    assert float(gait_soft.duerr_efficacy(sw, 0.01, 1, 0, (0.0, 0.3), "swing", True)) > 0.99
+    assert float(soft_gait.duerr_efficacy(sw, 0.01, 1, 0, (0.0, 0.3), "swing", True)) > 0.99
     # Rule 2: after L2's touchdown, L1 lifts off within 0.1 s every time → excitatory 1.
-    assert float(gait_soft.duerr_efficacy(sw, 0.01, 1, 0, (0.0, 0.1), "stance", False)) > 0.95
+    assert float(soft_gait.duerr_efficacy(sw, 0.01, 1, 0, (0.0, 0.1), "stance", False)) > 0.95
 
 
 def test_soft_statistics_on_fly_clip_and_gradients_finite():
     sw, dt = fly.clip_record()
     t0 = round(fly.TRANSIENT / dt)
     hard = gait.summarize(sw[t0:], dt, transient=0.0)
-    soft = gait_soft.soft_summary(jnp.asarray(sw[t0:]), dt)
+    soft = soft_gait.soft_summary(jnp.asarray(sw[t0:]), dt)
     assert _deviation({k: float(soft[k]) for k in KEYS}, hard) < 0.05
-    g = jax.grad(lambda s: gait_soft.soft_summary(s, dt)["phase_L2"])(jnp.asarray(sw[t0:]))
+    g = jax.grad(lambda s: soft_gait.soft_summary(s, dt)["phase_L2"])(jnp.asarray(sw[t0:]))
     assert np.all(np.isfinite(np.asarray(g)))
 
 
@@ -187,7 +188,7 @@ def test_checkpoint_resume_gives_identical_result(tmp_path):
 def test_recovery_loss_zero_at_truth_and_informative():
     """The recovery data are reproduced exactly at the truth by the jitted, vmapped loss the fit
     uses, and a 5 % change of any one rule parameter raises the loss (fit_recovery)."""
-    from walknet_jax import fit_recovery
+    from walknet_jax.fit import recovery as fit_recovery
 
     problem = fit_recovery.recovery_problem(fit_recovery.Shots(n_shots=4))
     truth = np.asarray(problem.truth)
@@ -203,7 +204,7 @@ def test_recovery_loss_zero_at_truth_and_informative():
 def test_parameter_recovery_rule_parameters():
     """Rule-1 gain, rule-2 window start and rule-3 gain recovered within 5 % by the best of 8
     random starts (Adam + autodiff, fit_recovery: 16 relaxed 0.6 s trajectory windows)."""
-    from walknet_jax import fit_recovery
+    from walknet_jax.fit import recovery as fit_recovery
 
     problem = fit_recovery.recovery_problem()
     init = fit.random_starts(problem.specs, 8, seed=1)
@@ -214,7 +215,7 @@ def test_parameter_recovery_rule_parameters():
 
 def test_cmaes_finds_toy_optimum_inside_bounds():
     """The gradient-free baseline (CMA-ES in the bounded coordinates) finds the toy optimum."""
-    from walknet_jax import fit_cma
+    from walknet_jax.fit import cma as fit_cma
 
     specs, loss, target = _toy()
     res = fit_cma.cmaes(loss, specs, [0.2, 0.8], fit_cma.CMAConfig(generations=80, popsize=12))
@@ -231,7 +232,8 @@ def test_cmaes_finds_toy_optimum_inside_bounds():
 def test_fly_fit_hard_controller_meets_clip():
     """CMA-ES on the hard controller's statistics (the fly fit's hard stage, from the preset's
     values): swing-onset phases within 0.05 of the clip's and duty within 0.05 (gait.py)."""
-    from walknet_jax import fit_cma, fit_targets
+    from walknet_jax.fit import cma as fit_cma
+    from walknet_jax.fit import targets as fit_targets
 
     problem = fit_targets.fly_problem()
     loss = problem.hard_loss
@@ -251,7 +253,8 @@ def test_stick_fit_hard_controller_in_duerr_ranges():
     """CMA-ES on the hard, noisy controller's stick statistics (8 noise seeds × 30 s per
     velocity), from the problem's start (``tuned`` with a 2 cm PEP jitter): on 10 noise seeds
     the fit never saw (60 s each) every Dürr-2005 efficacy group lies inside its range."""
-    from walknet_jax import fit_cma, fit_targets
+    from walknet_jax.fit import cma as fit_cma
+    from walknet_jax.fit import targets as fit_targets
 
     problem = fit_targets.stick_problem()
     names = [s.name for s in problem.specs]
@@ -268,7 +271,8 @@ def test_stick_fit_hard_controller_in_duerr_ranges():
 def test_stick_noise_sample_options():
     """``--noise-seeds`` / ``--hard-duration``: disjoint training, validation and held-out
     seeds; the defaults are the documented 8 + 8 seeds; bad values and other targets refused."""
-    from walknet_jax import cli, fit_targets
+    from walknet_jax import cli
+    from walknet_jax.fit import targets as fit_targets
 
     assert fit_targets.stick_keys(8) == (fit_targets.STICK_KEYS, fit_targets.STICK_VALIDATION_KEYS)
     train, val = fit_targets.stick_keys(64)
@@ -289,7 +293,7 @@ def test_stick_heldout_summary_mean_se_and_verdict():
     import importlib.util
     from pathlib import Path
 
-    from walknet_jax import fit_targets
+    from walknet_jax.fit import targets as fit_targets
 
     path = Path(__file__).resolve().parents[1] / "sweeps" / "research" / "stick_heldout.py"
     spec = importlib.util.spec_from_file_location("stick_heldout", path)

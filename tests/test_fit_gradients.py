@@ -9,8 +9,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from walknet_jax import fit, fit_straight, gait_soft, presets, rollout
+from walknet_jax import fit, presets, rollout
 from walknet_jax.controller import gates
+from walknet_jax.fit import soft_gait
+from walknet_jax.fit import straight as fit_straight
 from walknet_jax.types import Config
 
 pytestmark = pytest.mark.slow  # straight-through and estimator compiles (about 1.5 min)
@@ -87,14 +89,14 @@ def _liftoff_rollout(p):
     """Rollout of isolated legs with a 1 cm jitter and a constant body speed: θ (6,) shifts each
     leg's PEP, m; observes each leg's mean foot x at lift-off over a 6 s window after 1 s (the
     first stances, which carry no jitter, end in the warm-up)."""
-    from walknet_jax import grad_estimators as ge
+    from walknet_jax.fit import grad_estimators as ge
 
     p = _isolated(p, 0.01)
     p = p.replace(stance=p.stance.replace(leg_speed_coupling=jnp.float32(0.0)))
 
     def observe(sw_and_x):
         sw, fx = sw_and_x
-        on = gait_soft.onset_density(sw)
+        on = soft_gait.onset_density(sw)
         return jnp.sum(on * fx, axis=0) / jnp.sum(on, axis=0)
 
     def params_of(theta):
@@ -107,7 +109,7 @@ def _liftoff_rollout(p):
 def liftoff_estimates(tuned):
     """Per-seed samples (64, 6, 6) of d E[lift-off x_k] / d PEP_j: central differences with
     common random numbers (3 mm) and the ES estimate (one direction per seed)."""
-    from walknet_jax import grad_estimators as ge
+    from walknet_jax.fit import grad_estimators as ge
 
     rollout = _liftoff_rollout(tuned)
     keys = jax.random.split(jax.random.key(0), 64)
@@ -174,7 +176,7 @@ def test_mixed_estimator_unbiased_with_a_wrong_first_order_gradient():
 
 def test_wall_budget_stops_fit_and_cma():
     """``wall_budget`` ends a fit and a CMA-ES run early (counted after the first iteration)."""
-    from walknet_jax import fit_cma
+    from walknet_jax.fit import cma as fit_cma
 
     specs, loss, _ = _biased_quadratic()
     cfg = fit.FitConfig(steps=10_000, grad="es", patience=10_000, wall_budget=0.5)
@@ -190,7 +192,8 @@ def test_wall_budget_stops_fit_and_cma():
 
 def test_straight_fly_loss_is_the_hard_loss():
     """The fly race differentiates today's hard fly loss itself: same value at the preset."""
-    from walknet_jax import fit_race, fit_targets
+    from walknet_jax.fit import race as fit_race
+    from walknet_jax.fit import targets as fit_targets
 
     problem = fit_targets.fly_problem()
     theta = jnp.asarray(problem.init, jnp.float32)

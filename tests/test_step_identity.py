@@ -11,7 +11,7 @@ of ``controller.walknet_step`` that the presets and the gradient code compile:
 - ``tuned`` with rule 6, searching, the levator reflex and the PEP jitter on, forward and
   backward (dense and specialised);
 - the soft relaxation (``Config(soft=True)``) and the straight-through rollout
-  (``fit_straight.straight_config``).
+  (``fit.straight.straight_config``).
 
 Swing records, foot x and body x must equal the reference exactly (``np.array_equal``): a
 reorganisation of the step that changes any bit of any path fails here. The reference is written
@@ -32,7 +32,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from walknet_jax import fit_straight, presets, rollout
+from walknet_jax import presets, rollout
+from walknet_jax.fit import straight as fit_straight
 from walknet_jax.types import Config
 
 REFERENCE = Path(__file__).parent / "data" / "step_identity.npz"

@@ -10,8 +10,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from walknet_jax import fit_targets, presets, rollout
+from walknet_jax import presets, rollout
 from walknet_jax.controller import pep, specialize
+from walknet_jax.fit import targets as fit_targets
 from walknet_jax.types import Config
 
 pytestmark = pytest.mark.slow  # long noisy rollouts

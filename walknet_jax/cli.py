@@ -371,7 +371,7 @@ def _stick_options(args) -> dict:
 
 
 def cmd_fit(args) -> int:
-    from walknet_jax import fit_report
+    from walknet_jax.fit import report as fit_report
 
     try:
         doc = fit_report.run(

@@ -4,7 +4,7 @@
 # through gradient as a control variate of ES) on the 6-parameter fly problem and the
 # 24-parameter edge problem (64 noise seeds x 15 s per loss call), same start, same device,
 # a wall budget per method counted after its first (compiling) iteration; then every method's
-# best point on the hard controller with unseen seeds (walknet_jax/fit_race.py).
+# best point on the hard controller with unseen seeds (walknet_jax/fit/race.py).
 #
 # Expected wall time on one H100: about 5.5 minutes (budgets 3 x 15 s + 3 x 35 s, about
 # 3 minutes of compilation for six programs, data and validation rollouts ~20 s).
@@ -33,10 +33,10 @@ fi
     nvidia-smi --query-gpu=name,memory.total --format=csv,noheader 2>/dev/null
     git log -1 --format='commit %H %s' 2>/dev/null
     echo "== fit race: fly (6 parameters) and edges (24 parameters)"
-    timeout "$LIMIT" python3 -m walknet_jax.fit_race --out "$WORK" --label gpu \
+    timeout "$LIMIT" python3 -m walknet_jax.fit.race --out "$WORK" --label gpu \
         --methods cma,es,mix "${ARGS[@]}"
     echo "== summary"
-    python3 -m walknet_jax.fit_race --summary "$WORK/race_gpu.json"
+    python3 -m walknet_jax.fit.race --summary "$WORK/race_gpu.json"
     date -u
 } 2>&1 | tee "$LOG" "$WORK/fit_compare.log"
 

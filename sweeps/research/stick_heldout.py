@@ -2,7 +2,7 @@
 
 The fitted controller is stochastic (PEP jitter, ``pep.jitter``), so its coupling efficacies are
 estimates from finite runs. ``walknet fit --target stick`` checks its result on 10 unseen seeds
-× 60 s (``fit_targets.STICK_HELDOUT_KEYS``); this script evaluates one or more fit.json files on
+× 60 s (``fit.targets.STICK_HELDOUT_KEYS``); this script evaluates one or more fit.json files on
 ``--seeds`` further seeds (keys ``--first-key`` …, disjoint from every seed a fit uses) and
 reports, per Dürr group, the mean over seeds, its standard error, the seed-to-seed standard
 deviation, and whether the mean lies inside the Dürr (2005) range — the expected value of the
@@ -24,8 +24,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from walknet_jax import fit_targets, rollout
-from walknet_jax.fit_targets import DUERR_RANGES, STICK_SPECS, apply_specs
+from walknet_jax import rollout
+from walknet_jax.fit import targets as fit_targets
+from walknet_jax.fit.targets import DUERR_RANGES, STICK_SPECS, apply_specs
 from walknet_jax.types import Config
 
 

@@ -57,7 +57,7 @@ class Sizes:
         transient: time discarded before gait statistics, s.
         n_velocities: velocities of the one-call continuum sweep (notebook 01).
         fit_steps: optimiser steps of each fit (notebook 03).
-        fit_window: relaxed window the fitting loss sees, s (``fit_targets.Window.window``).
+        fit_window: relaxed window the fitting loss sees, s (``fit.targets.Window.window``).
         fit_warmup: warm-up before that window, s (no gradient through it).
         fit_starts: random starts optimised together (vmapped).
         mjx_duration: simulated time of the MJX walk (notebook 04), s.

@@ -10,8 +10,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from walknet_jax import fit, fit_targets, presets
+from walknet_jax import fit, presets
 from walknet_jax.fit import ParamSpec
+from walknet_jax.fit import targets as fit_targets
 
 SCALES = {k: 0.02 for k in fit_targets.PHASES} | {
     "swing_s": 0.005,

@@ -18,10 +18,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from walknet_jax import fit_recovery as fr
 from walknet_jax import presets, rollout
 from walknet_jax.analysis import gait
 from walknet_jax.fit import ParamSpec, apply_specs
+from walknet_jax.fit import recovery as fr
 from walknet_jax.types import Config
 
 EXTRA = (

@@ -27,8 +27,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from walknet_jax import relax
-from walknet_jax.tangent_growth import feedback_mask, flatten_carry
+from walknet_jax.fit import relax
+from walknet_jax.fit.tangent_growth import feedback_mask, flatten_carry
 from walknet_jax.types import Config
 
 

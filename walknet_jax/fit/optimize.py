@@ -6,8 +6,8 @@ A fit has
   optimiser works on unconstrained ``u`` with ``θ = lo + (hi − lo)·sigmoid(u)`` (bounded
   reparametrisation);
 - a loss ``loss_fn(theta) -> scalar`` in pure JAX (``theta``: (P,) physical values), usually
-  weighted squared differences of differentiable gait statistics (``gait_soft``) of a relaxed,
-  truncated rollout (``relax``) against targets (``fit_targets``);
+  weighted squared differences of differentiable gait statistics (``fit.soft_gait``) of a relaxed,
+  truncated rollout (``relax``) against targets (``fit.targets``);
 - optax Adam with global-norm gradient clipping, run for several random starts at once
   (``vmap`` over starts), with per-start early stopping (a start freezes after ``patience``
   steps without improving its best loss by ``min_delta``), and checkpoint / resume of long fits
@@ -16,7 +16,7 @@ A fit has
 Three gradient estimators share everything else:
 
 - ``grad='ad'``: reverse-mode automatic differentiation of the loss (through the relaxed
-  rollout, or the straight-through hard rollout of ``fit_straight``);
+  rollout, or the straight-through hard rollout of ``fit.straight``);
 - ``grad='es'``: antithetic Gaussian smoothing (evolution-strategies estimate of the gradient of
   the loss smoothed at scale ``es_sigma`` in ``u``), gradient-free. The relaxed
   Walknet rollout is only piecewise smooth (``relax`` lists the hard decisions left) and its
@@ -29,8 +29,8 @@ Three gradient estimators share everything else:
   share of the zeroth-order signal the first-order gradient explains. ``ĝ`` stays an estimate
   of the smoothed gradient however biased ``g`` is, and has the variance of the residual only.
 
-The fully gradient-free baseline is CMA-ES (``fit_cma``), on the same bounded coordinates;
-``fit_compare`` compares the three on one loss (loss vs wall time).
+The fully gradient-free baseline is CMA-ES (``fit.cma``), on the same bounded coordinates;
+``fit.compare`` compares the three on one loss (loss vs wall time).
 """
 
 from __future__ import annotations
@@ -46,7 +46,6 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-import walknet_jax
 from walknet_jax.struct import get_path, set_path
 from walknet_jax.types import Params
 
@@ -404,6 +403,3 @@ def fit(
         wall_s=time.perf_counter() - start,
         history_wall_s=np.asarray(loop.walls),
     )
-
-
-walknet_jax.callable_module(__name__)  # walknet_jax.fit(...) calls fit() above

@@ -7,7 +7,7 @@ the hard, noisy controller, from its expected gait statistics.
 - **truth**: the ``tuned`` preset at 0.6 m/s with every free value moved by a seeded uniform
   draw within ±40 % of its half-range (``TRUTH_SEED``);
 - **model**: the hard controller with a 1 cm PEP jitter (``pep.jitter``'s distribution, drawn per
-  touchdown, ``fit_straight``), so the statistic is a random variable whose expectation is smooth
+  touchdown, ``fit.straight``), so the statistic is a random variable whose expectation is smooth
   in the parameters; every evaluation averages ``n_seeds`` noise seeds × ``duration`` s after a
   ``warmup`` (one vmapped batch);
 - **statistics** (35): per leg the swing fraction, the mean foot x at lift-off and at
@@ -17,7 +17,7 @@ the hard, noisy controller, from its expected gait statistics.
   training seeds); **loss**: Σ ((mean statistic − data) / scale)²; validated on further unseen
   seeds (``validation_loss``).
 
-The loss is computed by a straight-through rollout (``fit_straight``): its value *is* the hard
+The loss is computed by a straight-through rollout (``fit.straight``): its value *is* the hard
 controller's, and ``jax.grad`` of the same function is the straight-through gradient (truncated
 every ``horizon`` s), so gradient-free and gradient methods see one and the same loss.
 """
@@ -30,9 +30,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from walknet_jax import fit_straight, gait_soft, legs, presets
-from walknet_jax.fit import ParamSpec, apply_specs
-from walknet_jax.fit_targets import Problem
+from walknet_jax import legs, presets
+from walknet_jax.fit import soft_gait
+from walknet_jax.fit import straight as fit_straight
+from walknet_jax.fit.optimize import ParamSpec, apply_specs
+from walknet_jax.fit.targets import Problem
 from walknet_jax.types import Params
 
 #: Ipsilateral edges (sender, receiver): rules 1 and 2 posterior → anterior, rule 3 the reverse.
@@ -96,11 +98,11 @@ def record_stats(rec: fit_straight.StraightRecord, dt: float) -> dict:
     tangents): swing fraction (6,), lift-off / touchdown foot x (6,) each, m, step frequency
     (Hz) and the (5, 2) swing-onset phasors of L2 … R3 relative to L1."""
     s, fx = rec.swinging, rec.foot_x
-    on, off = gait_soft.onset_density(s), gait_soft.touchdown_density(s)
-    freq = gait_soft.step_frequency(s, dt)
-    _, z = gait_soft.onset_phases(s, dt, freq)
+    on, off = soft_gait.onset_density(s), soft_gait.touchdown_density(s)
+    freq = soft_gait.step_frequency(s, dt)
+    _, z = soft_gait.onset_phases(s, dt, freq)
     return {
-        "swing_fraction": gait_soft.swing_fraction(s),
+        "swing_fraction": soft_gait.swing_fraction(s),
         "liftoff_x": jnp.sum(on * fx, axis=0) / (jnp.sum(on, axis=0) + 1e-6),
         "touchdown_x": jnp.sum(off * fx, axis=0) / (jnp.sum(off, axis=0) + 1e-6),
         "freq_hz": freq,

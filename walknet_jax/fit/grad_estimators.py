@@ -1,7 +1,7 @@
 """Estimators of the derivative of an *expected* gait statistic (DESIGN §7), one sample per seed.
 
 Setting: ``S(θ, z)`` is a pytree of statistics of the hard controller's swing record (a window
-after a warm-up), ``z`` the seed's randomness (its PEP-jitter draws, ``fit_straight``). The
+after a warm-up), ``z`` the seed's randomness (its PEP-jitter draws, ``fit.straight``). The
 target is ``J(θ) = d E_z[S(θ, z)] / dθ``: the hard statistic is piecewise constant in θ for a
 fixed seed, its expectation over the jitter is smooth (randomised smoothing; Duchi et al. 2012,
 Suh et al. 2022). Every estimator returns one sample per seed, (N, …, P); their mean estimates
@@ -13,7 +13,7 @@ Suh et al. 2022). Every estimator returns one sample per seed, (N, …, P); thei
   (zeroth order; unbiased for the σ-smoothed expectation, ε ~ N(0, I), ``s`` per-parameter
   scales; Nesterov and Spokoiny 2017);
 - ``straight``: forward-mode autodiff through the straight-through rollout
-  (``fit_straight``: hard forward, sigmoid derivatives of temperature ``tau``, truncated every
+  (``fit.straight``: hard forward, sigmoid derivatives of temperature ``tau``, truncated every
   ``horizon`` s if given) — pathwise, first order;
 - ``relaxed``: forward-mode autodiff through the relaxed rollout (``relax``: sigmoid gates in
   the forward pass too, the controller's own jitter stream) — the statistic of another model.
@@ -27,7 +27,8 @@ from collections.abc import Callable
 import jax
 import jax.numpy as jnp
 
-from walknet_jax import fit_straight, relax
+from walknet_jax.fit import relax
+from walknet_jax.fit import straight as fit_straight
 from walknet_jax.types import Config, Params
 
 ESTIMATORS = ("fd", "es", "straight", "relaxed")
@@ -87,7 +88,7 @@ class Rollout:
     foot_x: bool = False
 
     def seen(self, rec) -> object:
-        """``observe`` applied to a record (``fit_straight.StraightRecord``)."""
+        """``observe`` applied to a record (``fit.straight.StraightRecord``)."""
         return self.observe((rec.swinging, rec.foot_x) if self.foot_x else rec.swinging)
 
 

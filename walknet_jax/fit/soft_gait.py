@@ -50,7 +50,7 @@ def _is_hard(s: Array) -> Array:
 def _event_density(s: Array, sign: float) -> Array:
     """(T, 6) density of the events where ``sign·Δs > 0`` (soft: ``relu(sign·Δs)``).
 
-    On a hard record (a straight-through rollout, ``fit_straight``) the derivative of ``s`` is a
+    On a hard record (a straight-through rollout, ``fit.straight``) the derivative of ``s`` is a
     sub-step shift of each event, which moves ``Δs`` by a dipole over the event's sample and the
     next; both halves belong to that event, so there the density keeps ``Δs``'s derivative on
     those two samples (an event moved earlier is one event, earlier) instead of ``relu``'s,

@@ -1,6 +1,6 @@
 """How good are derivatives of steady-state gait statistics? Estimators vs window length.
 
-``python -m walknet_jax.grad_study --out results/fit/gradients`` measures, on the fly problem's
+``python -m walknet_jax.fit.grad_study --out results/fit/gradients`` measures, on the fly problem's
 base (``tuned`` at 0.7 m/s) with a 1 cm PEP jitter (so the expected statistic is smooth in the
 parameters), the derivative of the expected statistics ``E_z[S_W(θ, z)]`` of windows of
 ``WINDOWS`` s (after a 5 s hard warm-up at θ) with respect to four parameters — a rule gain
@@ -30,18 +30,20 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from walknet_jax import fit, fit_targets, fly, gait_soft, presets, stride_map, tangent_growth
-from walknet_jax.grad_estimators import Estimator, Rollout, samples
+from walknet_jax import presets
+from walknet_jax.fit import fly, optimize, soft_gait, stride_map, tangent_growth
+from walknet_jax.fit import targets as fit_targets
+from walknet_jax.fit.grad_estimators import Estimator, Rollout, samples
 from walknet_jax.types import Config
 
 WINDOWS = (0.5, 2.0, 5.0, 10.0, 30.0)
 WARMUP = 5.0
 JITTER = 0.01
 SPECS = (
-    fit.ParamSpec("rule1_gain", "rules.gain", 0.3, 2.0, "1", "set", 0),
-    fit.ParamSpec("rule3_gain", "rules.gain", 0.3, 2.0, "1", "set", 2),
-    fit.ParamSpec("r2_start", "rules.r2_start", 0.15, 0.35, "s"),
-    fit.ParamSpec("pep_shift", "swing.pep_x_fw", -0.04, 0.04, "m", "shift"),
+    optimize.ParamSpec("rule1_gain", "rules.gain", 0.3, 2.0, "1", "set", 0),
+    optimize.ParamSpec("rule3_gain", "rules.gain", 0.3, 2.0, "1", "set", 2),
+    optimize.ParamSpec("r2_start", "rules.r2_start", 0.15, 0.35, "s"),
+    optimize.ParamSpec("pep_shift", "swing.pep_x_fw", -0.04, 0.04, "m", "shift"),
 )
 THETA0 = (1.0, 1.0, 0.25, 0.0)
 #: Finite-difference steps (and the ES perturbation scale) per parameter.
@@ -70,12 +72,12 @@ def study_rollout(windows=WINDOWS, warmup=WARMUP) -> Rollout:
         out = []
         for w in windows:
             s = sw[: round(w / dt)]
-            st = gait_soft.soft_summary(s, dt) | fit_targets.duerr_groups(s, dt)
+            st = soft_gait.soft_summary(s, dt) | fit_targets.duerr_groups(s, dt)
             st["loss"] = fit_targets.stat_loss(st, targets, fit_targets.FLY_SCALES)
             out.append(jnp.stack([st[k] for k in STATS]))
         return jnp.stack(out)  # (n_windows, n_stats)
 
-    params_of = lambda th: fit.apply_specs(base, SPECS, th)
+    params_of = lambda th: optimize.apply_specs(base, SPECS, th)
     return Rollout(params_of=params_of, observe=observe, warmup=warmup, window=max(windows))
 
 

@@ -21,7 +21,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from walknet_jax import fit
+from walknet_jax.fit import optimize
 
 
 @dataclasses.dataclass(frozen=True)
@@ -158,7 +158,7 @@ def _update(s: _Search, k: _Strategy, y_sel: np.ndarray, eig: tuple, generation:
 
 def cmaes(
     loss_fn: Callable[[jax.Array], jax.Array],
-    specs: tuple[fit.ParamSpec, ...],
+    specs: tuple[optimize.ParamSpec, ...],
     theta0,
     cfg: CMAConfig = CMAConfig(),
     batched_loss: Callable | None = None,
@@ -181,10 +181,10 @@ def cmaes(
     specs = tuple(specs)
     n = len(specs)
     k = _strategy(n, cfg.popsize)
-    to_phys = jax.jit(lambda u: fit.to_physical(specs, u))
+    to_phys = jax.jit(lambda u: optimize.to_physical(specs, u))
     f = batched_loss or jax.jit(jax.vmap(loss_fn))
     rng = np.random.default_rng(cfg.seed)
-    mean = np.asarray(fit.to_unconstrained(specs, np.asarray(theta0, np.float32)), float)
+    mean = np.asarray(optimize.to_unconstrained(specs, np.asarray(theta0, np.float32)), float)
     s = _Search(mean=mean, sigma=cfg.sigma0, cov=np.eye(n), pc=np.zeros(n), ps=np.zeros(n))
     best_u, best = mean.copy(), math.inf
     hist, walls, evals = [], [], 0

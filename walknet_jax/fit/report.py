@@ -10,7 +10,7 @@ hard stage (fly, stick) also ``relaxed_params`` / ``relaxed_stats_hard`` (the re
 and the hard controller's statistics there), ``hard_stage`` (CMA-ES runs on the hard
 controller's statistics), ``hard_best_loss`` and ``hard_stage_wall_s`` (``best_loss`` stays the
 relaxed loss); ``fitted_params`` are then the hard stage's
-best. The synthetic target (``fit_recovery``) also has ``true_params`` and ``relative_error``
+best. The synthetic target (``fit.recovery``) also has ``true_params`` and ``relative_error``
 (|fitted − truth| / |truth| per parameter). Also written:
 ``params.json`` (fitted values with units, bounds and Params paths), ``loss.png`` (loss vs step
 and vs wall time), ``before_after.png`` (footfall diagrams and statistics before / after) and
@@ -27,8 +27,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from walknet_jax import fit, fit_cma, fit_recovery, fit_targets
-from walknet_jax.fit_targets import Problem
+from walknet_jax.fit import cma as fit_cma
+from walknet_jax.fit import optimize
+from walknet_jax.fit import recovery as fit_recovery
+from walknet_jax.fit import targets as fit_targets
+from walknet_jax.fit.targets import Problem
 
 #: Statistics shown and compared (DESIGN §6.1 names + Dürr groups for the stick target).
 SHOWN = ("period_s", "swing_s", "stance_s", "duty", *fit_targets.PHASES, "speed_mps")
@@ -63,11 +66,16 @@ def _merge(hard: list[dict]) -> dict:
 
 
 def hard_stage(
-    problem, result: fit.FitResult, generations: int, popsize: int, seed: int, n_random: int = 0
+    problem,
+    result: optimize.FitResult,
+    generations: int,
+    popsize: int,
+    seed: int,
+    n_random: int = 0,
 ):
     """CMA-ES on the hard controller's statistics (``problem.hard_loss``) after the relaxed
     fit: one run from each of the two best relaxed starts, one from the preset's values and
-    ``n_random`` from random points (``fit.random_starts``, seed ``seed + 1``).
+    ``n_random`` from random points (``optimize.random_starts``, seed ``seed + 1``).
 
     The relaxed window's optimum need not be the hard controller's (the relaxed loss sees a
     smoothed, shorter, differently started rollout; with weak contralateral coupling the hard
@@ -82,7 +90,7 @@ def hard_stage(
     order = np.argsort(np.where(np.isfinite(result.best_loss), result.best_loss, np.inf))
     starts = [(f"relaxed start {k}", result.best_theta[k]) for k in order[:2]]
     starts.append(("preset", problem.init))
-    rand = fit.random_starts(problem.specs, n_random, seed=seed + 1) if n_random else []
+    rand = optimize.random_starts(problem.specs, n_random, seed=seed + 1) if n_random else []
     starts += [(f"random {k}", th) for k, th in enumerate(rand)]
     runs = []
     for k, (label, th0) in enumerate(starts):
@@ -117,7 +125,7 @@ def hard_stage(
 
 
 def plot(
-    result: fit.FitResult, problem, before, after, stats, path: Path, hard=None, heldout=None
+    result: optimize.FitResult, problem, before, after, stats, path: Path, hard=None, heldout=None
 ) -> None:
     """loss.png and before_after.png (``stats``: (before, after) statistics dicts; ``hard``: the
     hard stage's info, drawn as a third panel; ``heldout``: the stick target's statistics on
@@ -200,7 +208,7 @@ def stick_hard(problem, hard: list[dict]) -> dict:
 
 
 def get_problem(name: str, win: fit_targets.Window | None = None, **options) -> Problem:
-    """``'synthetic'`` (``fit_recovery``; ``win`` is ignored), ``'fly'`` or ``'stick'``;
+    """``'synthetic'`` (``fit.recovery``; ``win`` is ignored), ``'fly'`` or ``'stick'``;
     ``options`` go to the problem's maker (stick: ``n_seeds``, ``hard_duration``)."""
     if name == "synthetic":
         return fit_recovery.recovery_problem()
@@ -213,19 +221,19 @@ def get_problem(name: str, win: fit_targets.Window | None = None, **options) -> 
 def _relaxed_fit(
     problem: Problem, out: Path, steps: int, starts: int, grad: str | None, seed: int,
     progress: bool,
-) -> tuple[fit.FitResult, fit.FitConfig]:  # fmt: skip
+) -> tuple[optimize.FitResult, optimize.FitConfig]:  # fmt: skip
     """The relaxed fit of ``problem`` from ``starts`` starts (the first at ``problem.init``,
     the rest random), checkpointed in ``out``; returns (result, the settings it ran with)."""
-    init = fit.random_starts(problem.specs, starts, seed=seed)
+    init = optimize.random_starts(problem.specs, starts, seed=seed)
     init[0] = np.clip(problem.init, [s.lo for s in problem.specs], [s.hi for s in problem.specs])
-    cfg = problem.settings or fit.FitConfig(grad="es", patience=max(steps // 3, 10))
+    cfg = problem.settings or optimize.FitConfig(grad="es", patience=max(steps // 3, 10))
     cfg = dataclasses.replace(cfg, steps=steps, seed=seed, grad=grad or cfg.grad)
 
     def show(step, vals):
         if progress:
             print(f"\rstep {step + 1}/{steps}  best loss {np.nanmin(vals):.4g}", end="", flush=True)
 
-    result = fit.fit(problem.loss, problem.specs, init, cfg, checkpoint_dir=out, progress=show)
+    result = optimize.fit(problem.loss, problem.specs, init, cfg, checkpoint_dir=out, progress=show)
     if progress:
         print()
     return result, cfg

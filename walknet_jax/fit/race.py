@@ -1,17 +1,17 @@
 """Gradient fits against gradient-free ones on one device, side by side: loss vs wall time.
 
-``python -m walknet_jax.fit_race --out results/fit/compare`` runs, for each problem, every
+``python -m walknet_jax.fit.race --out results/fit/compare`` runs, for each problem, every
 method of ``METHODS`` from the same start (the preset's values) with the same wall-time budget
 in one process, and records the best **hard-controller** loss found so far against wall time:
 
-- ``fly`` (6 parameters, ``fit_targets.fly_problem``): the hard loss of today's comparison
+- ``fly`` (6 parameters, ``fit.targets.fly_problem``): the hard loss of today's comparison
   (hard controller, 20 s, PEP jitter 0, key 0); the gradient methods differentiate the very same
-  loss through the straight-through rollout (``fit_straight``: its forward pass is the hard
+  loss through the straight-through rollout (``fit.straight``: its forward pass is the hard
   controller's, so their loss values are the hard loss too);
-- ``edges`` (24 parameters, ``fit_edges``): per-edge strengths of rules 1–3 and per-leg AEP/PEP,
+- ``edges`` (24 parameters, ``fit.edges``): per-edge strengths of rules 1–3 and per-leg AEP/PEP,
   recovered from expected statistics of the noisy hard controller.
 
-Methods (``fit.fit`` with one start, or ``fit_cma``; the per-iteration batch in ``BATCH``):
+Methods (``optimize.fit`` with one start, or ``fit.cma``; the per-iteration batch in ``BATCH``):
 ``cma`` CMA-ES (λ = 16), ``es`` Adam + antithetic ES (8 pairs), ``straight`` Adam + the
 straight-through gradient (one reverse pass), ``mix`` Adam + the straight-through gradient as
 a control variate of a 4-pair ES estimate. The budget counts from the end of each method's first
@@ -33,8 +33,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from walknet_jax import fit, fit_cma, fit_edges, fit_straight, fit_targets, gait_soft, sweep
-from walknet_jax.fit import apply_specs
+from walknet_jax import sweep
+from walknet_jax.fit import cma as fit_cma
+from walknet_jax.fit import edges as fit_edges
+from walknet_jax.fit import optimize, soft_gait
+from walknet_jax.fit import straight as fit_straight
+from walknet_jax.fit import targets as fit_targets
+from walknet_jax.fit.optimize import apply_specs
 
 METHODS = ("cma", "es", "straight", "mix")
 #: Loss evaluations per iteration: CMA-ES λ, ES 2 × 8 + 1, mix 2 × 4 + one gradient.
@@ -45,7 +50,7 @@ ADAM = {"lr": 0.1, "lr_final": 0.02, "clip": 1.0, "es_sigma": 0.15, "es_sigma_fi
 
 def fly_straight_loss(base, specs, targets, scales, key: int = 0, duration=20.0, transient=5.0,
                       tau: float = 0.7, horizon: float | None = 0.5, remat: bool = False):  # fmt: skip
-    """``fit_targets.hard_loss`` computed by a straight-through rollout: the same value (the
+    """``fit.targets.hard_loss`` computed by a straight-through rollout: the same value (the
     hard controller, ``Config(duration)``, statistics after ``transient``), differentiable
     (truncated every ``horizon`` s: the whole window's derivative explodes, results/fit/gradients)."""
     cfg = fit_straight.straight_config(tau)
@@ -54,7 +59,7 @@ def fly_straight_loss(base, specs, targets, scales, key: int = 0, duration=20.0,
         params = apply_specs(base, specs, theta)
         rec = fit_straight.simulate(params, cfg, jax.random.key(key), transient,
                                     duration - transient, horizon, remat)  # fmt: skip
-        return fit_targets.stat_loss(gait_soft.soft_summary(rec.swinging, cfg.ctrl_dt), targets,
+        return fit_targets.stat_loss(soft_gait.soft_summary(rec.swinging, cfg.ctrl_dt), targets,
                                      scales)  # fmt: skip
 
     return loss
@@ -78,7 +83,7 @@ def fly_validation(problem, n_starts: int = 16, seed: int = 900):
 
 def make_problem(name: str, small: bool = False, sampling: fit_edges.Sampling | None = None):
     """(problem, loss of the gradient methods, validation loss) of ``'fly'`` or ``'edges'``
-    (``sampling``: the edge problem's seeds and window; default ``fit_edges.Sampling()``)."""
+    (``sampling``: the edge problem's seeds and window; default ``fit.edges.Sampling()``)."""
     if name == "fly":
         problem = fit_targets.fly_problem()
         if small:  # the same code on 8 s rollouts
@@ -102,9 +107,9 @@ def make_problem(name: str, small: bool = False, sampling: fit_edges.Sampling | 
 def _adam(method: str, loss, specs, start, budget: float, seed: int) -> dict:
     grad = {"straight": "ad", "es": "es", "mix": "mix"}[method]
     pairs = 8 if method == "es" else 4
-    cfg = fit.FitConfig(steps=100_000, grad=grad, es_pairs=pairs, patience=100_000, seed=seed,
+    cfg = optimize.FitConfig(steps=100_000, grad=grad, es_pairs=pairs, patience=100_000, seed=seed,
                         wall_budget=budget, **ADAM)  # fmt: skip
-    res = fit.fit(loss, specs, np.asarray(start)[None], cfg)
+    res = optimize.fit(loss, specs, np.asarray(start)[None], cfg)
     h = np.where(np.isfinite(res.history[:, 0]), res.history[:, 0], np.inf)
     return {"loss": np.minimum.accumulate(h), "wall_s": res.history_wall_s,
             "theta": res.theta, "iterations": res.steps_run}  # fmt: skip
@@ -176,11 +181,11 @@ def first_order_share(loss, specs, theta, pairs: int = 32, sigma: float = 0.05, 
     ``ε_iᵀg``: returns their correlation, the least-squares scale ``c`` (``mix``'s coefficient)
     and ``1 − R²``, the share of the ES variance the control variate leaves.
     """
-    u = fit.to_unconstrained(specs, jnp.asarray(theta, jnp.float32))
-    loss_u = lambda v: loss(fit.to_physical(specs, v))
+    u = optimize.to_unconstrained(specs, jnp.asarray(theta, jnp.float32))
+    loss_u = lambda v: loss(optimize.to_physical(specs, v))
     g = jax.jit(jax.grad(loss_u))(u)
     _, eps, diff = jax.jit(
-        lambda v: fit.antithetic(loss_u, v, jax.random.key(seed), sigma, pairs, center=False)
+        lambda v: optimize.antithetic(loss_u, v, jax.random.key(seed), sigma, pairs, center=False)
     )(u)
     d, pred = np.asarray(diff) / (2 * sigma), np.asarray(eps @ g)
     c = float(d @ pred / (pred @ pred + 1e-30))

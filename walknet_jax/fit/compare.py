@@ -1,12 +1,12 @@
 """Gradient fitting vs the gradient-free baseline on the same loss (DESIGN §7): loss vs wall time.
 
-``python -m walknet_jax.fit_compare --out results/fit/compare`` runs, on the fly problem
-(``fit_targets.fly_problem``):
+``python -m walknet_jax.fit.compare --out results/fit/compare`` runs, on the fly problem
+(``fit.targets.fly_problem``):
 
 - **relaxed loss** (the loss ``walknet fit`` optimises): Adam on reverse-mode autodiff
   gradients (``grad='ad'``), Adam on the antithetic ES gradient estimate (``grad='es'``, the
   ``walknet fit`` default), both over the same vmapped starts (the preset's values + random
-  ones), and CMA-ES (``fit_cma``) from the preset's values;
+  ones), and CMA-ES (``fit.cma``) from the preset's values;
 - **hard loss** (``problem.hard_loss``, the hard controller's statistics, piecewise
   constant: no autodiff gradient exists): Adam + ES estimate vs CMA-ES, same starts.
 
@@ -27,10 +27,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from walknet_jax import fit, fit_cma, fit_targets
+from walknet_jax.fit import cma as fit_cma
+from walknet_jax.fit import optimize
+from walknet_jax.fit import targets as fit_targets
 
 
-def _adam_curve(res: fit.FitResult) -> tuple[np.ndarray, np.ndarray]:
+def _adam_curve(res: optimize.FitResult) -> tuple[np.ndarray, np.ndarray]:
     h = np.where(np.isfinite(res.history), res.history, np.inf)
     return np.minimum.accumulate(h.min(axis=1)), res.history_wall_s
 
@@ -48,13 +50,13 @@ def compare(
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     problem = fit_targets.fly_problem()
-    init = fit.random_starts(problem.specs, starts, seed=seed)
+    init = optimize.random_starts(problem.specs, starts, seed=seed)
     init[0] = problem.init
     curves = {}
 
     def adam(name, loss, grad):
-        cfg = fit.FitConfig(steps=steps, grad=grad, seed=seed, patience=steps)
-        res = fit.fit(loss, problem.specs, init, cfg)
+        cfg = optimize.FitConfig(steps=steps, grad=grad, seed=seed, patience=steps)
+        res = optimize.fit(loss, problem.specs, init, cfg)
         best, wall = _adam_curve(res)
         evals = (1 if grad == "ad" else 1 + 2 * cfg.es_pairs) * starts
         curves[name] = {

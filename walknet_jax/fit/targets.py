@@ -1,7 +1,7 @@
 """Fit problems (DESIGN §7): model statistics, losses and the three targets of ``walknet fit``.
 
 - ``synthetic``: rule parameters recovered from trajectories simulated with known values
-  (``fit_recovery``; :func:`synthetic_stats` is the older body-parameter problem on gait
+  (``fit.recovery``; :func:`synthetic_stats` is the older body-parameter problem on gait
   statistics, kept for notebook 03);
 - ``fly``: the Spotlight clip (``fly.py``): duty, swing-onset phases, period and swing duration
   in model time (``fly.TIME_SCALE``);
@@ -9,7 +9,7 @@
   ranges per rule group, swing duration ≈ constant and stance duration ∝ 1/v over velocities.
 
 Model statistics come from a relaxed truncated window (``relax.simulate_window``) and
-``gait_soft.soft_summary``; fitted results are checked with the *hard* controller and
+``soft_gait.soft_summary``; fitted results are checked with the *hard* controller and
 ``gait.py`` (:func:`hard_stats`).
 """
 
@@ -22,9 +22,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from walknet_jax import fly, gait_soft, legs, presets, relax, rollout
+from walknet_jax import legs, presets, rollout
 from walknet_jax.analysis import gait
-from walknet_jax.fit import FitConfig, ParamSpec, apply_specs
+from walknet_jax.fit import fly, relax, soft_gait
+from walknet_jax.fit.optimize import FitConfig, ParamSpec, apply_specs
 from walknet_jax.struct import get_path
 from walknet_jax.types import Config, Params
 
@@ -45,9 +46,9 @@ class Window:
 
 
 def model_stats(params: Params, win: Window) -> dict:
-    """Soft statistics (``gait_soft.soft_summary`` + ``speed_mps``) of one relaxed window."""
+    """Soft statistics (``soft_gait.soft_summary`` + ``speed_mps``) of one relaxed window."""
     rec = relax.simulate_window(params, win.cfg, win.warmup, win.window)
-    stats = gait_soft.soft_summary(rec.swinging, win.cfg.ctrl_dt)
+    stats = soft_gait.soft_summary(rec.swinging, win.cfg.ctrl_dt)
     stats["speed_mps"] = relax.speed(rec, win.cfg.ctrl_dt)
     stats["diverged"] = rec.diverged
     return stats
@@ -80,7 +81,7 @@ def duerr_groups(s: jax.Array, dt: float) -> dict:
 
     def mean(pairs, window, event, inhibitory):
         vals = [
-            gait_soft.duerr_efficacy(s, dt, int(a), int(b), window, event, inhibitory)
+            soft_gait.duerr_efficacy(s, dt, int(a), int(b), window, event, inhibitory)
             for a, b in pairs
         ]
         return jnp.mean(jnp.stack(vals))
@@ -117,7 +118,7 @@ class Problem:
         truth: true theta (synthetic target only).
         hard_loss: ``loss(theta) -> scalar`` of the **hard** controller's statistics (pure
             JAX, piecewise constant) for the gradient-free hard stage after the relaxed fit
-            (``fit_report.hard_stage``); None: no hard stage.
+            (``fit.report.hard_stage``); None: no hard stage.
         settings: the problem's own optimiser settings for ``walknet fit`` (gradient, learning
             rates, patience; steps and seed still come from the command line); None: the
             command line's.
@@ -164,7 +165,7 @@ def synthetic_stats(win: Window = Window(), truth=SYNTHETIC_TRUTH) -> Problem:
     Free: velocity, swing gain and a PEP shift. Not met within 5 %: the PEP shift is not
     identifiable from these statistics (``results/fit/README.md``); notebook 03's quick demo.
     ``walknet fit --target synthetic`` recovers rule parameters from trajectories instead
-    (``fit_recovery.recovery_problem``).
+    (``fit.recovery.recovery_problem``).
     """
     base = presets.get_preset("tuned", 0.7)
     stats = lambda th: model_stats(apply_specs(base, SYNTHETIC_SPECS, th), win)
@@ -238,7 +239,7 @@ def stick_stats(theta, base: Params, win: Window, velocities=STICK_VELOCITIES) -
     for v in velocities:
         p = apply_specs(base.replace(velocity=jnp.float32(v)), STICK_SPECS, theta)
         rec = relax.simulate_window(p, win.cfg, win.warmup, win.window)
-        st = gait_soft.soft_summary(rec.swinging, win.cfg.ctrl_dt)
+        st = soft_gait.soft_summary(rec.swinging, win.cfg.ctrl_dt)
         st |= duerr_groups(rec.swinging, win.cfg.ctrl_dt)
         per.append(st)
     out = {k: jnp.mean(jnp.stack([p[k] for p in per])) for k in DUERR_RANGES}
@@ -275,7 +276,7 @@ def stick_hard_stats(
     transient: float = 5.0,
     keys=STICK_KEYS,
 ) -> dict:
-    """:func:`stick_stats` of the **hard** controller (pure JAX; for ``fit_cma``): per velocity
+    """:func:`stick_stats` of the **hard** controller (pure JAX; for ``fit.cma``): per velocity
     and noise seed (``keys``: the PEP jitter's draws, one vmapped batch) the soft summary and
     the Dürr groups of the hard record after ``transient``, averaged over the seeds."""
     cfg = Config(duration=duration)
@@ -284,7 +285,7 @@ def stick_hard_stats(
     def one(v, k):
         p = apply_specs(base.replace(velocity=v), STICK_SPECS, theta)
         sw = rollout.simulate(p, cfg, jax.random.key(k))[1].swinging[t0:]
-        return gait_soft.soft_summary(sw, cfg.ctrl_dt) | duerr_groups(sw, cfg.ctrl_dt)
+        return soft_gait.soft_summary(sw, cfg.ctrl_dt) | duerr_groups(sw, cfg.ctrl_dt)
 
     vs = jnp.asarray(velocities, jnp.float32)
     per = jax.vmap(lambda v: jax.vmap(lambda k: one(v, k))(jnp.asarray(keys)))(vs)  # (V, K)
@@ -358,17 +359,17 @@ def stick_problem(
 def hard_window_stats(
     params: Params, duration: float = 20.0, transient: float = 5.0, key: int = 0
 ) -> dict:
-    """``gait_soft.soft_summary`` of the **hard** controller's 0/1 swing record (pure JAX).
+    """``soft_gait.soft_summary`` of the **hard** controller's 0/1 swing record (pure JAX).
 
     The same rollout as :func:`hard_stats` (``rollout.simulate``, ``Config(duration)``, the
     record after ``transient``); on hard records the soft estimators agree with ``gait.py`` to
     about 0.02 (``tests/test_fit.py``). Piecewise constant in the parameters: use it with a
-    gradient-free optimiser (``fit_cma``).
+    gradient-free optimiser (``fit.cma``).
     """
     cfg = Config(duration=duration)
     rec = rollout.simulate(params, cfg, jax.random.key(key))[1]
     t0 = round(transient / cfg.ctrl_dt)
-    stats = gait_soft.soft_summary(rec.swinging[t0:], cfg.ctrl_dt)
+    stats = soft_gait.soft_summary(rec.swinging[t0:], cfg.ctrl_dt)
     stats["speed_mps"] = (rec.x[-1] - rec.x[t0]) / ((rec.x.shape[0] - 1 - t0) * cfg.ctrl_dt)
     return stats
 

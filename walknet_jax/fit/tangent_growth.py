@@ -11,7 +11,7 @@ time averages are the ``k`` leading exponents, 1/s). It works for any step funct
 pytree; the float leaves are the tangent space, and ``frozen`` leaves (by path substring: the
 body pose, time, fall flags — they do not feed back into the controller) are held at zero.
 :func:`tangent_norms` follows the derivative of the state along one parameter direction
-through the relaxed loop (``relax``) or the straight-through hard loop (``fit_straight``), and
+through the relaxed loop (``relax``) or the straight-through hard loop (``fit.straight``), and
 :func:`growth_rate` fits its e-folding rate.
 """
 
@@ -22,7 +22,8 @@ import jax.numpy as jnp
 import numpy as np
 from jax.flatten_util import ravel_pytree
 
-from walknet_jax import fit_straight, relax
+from walknet_jax.fit import relax
+from walknet_jax.fit import straight as fit_straight
 from walknet_jax.types import Config, Params
 
 #: Carry leaves without feedback into the controller (tangents held at zero).

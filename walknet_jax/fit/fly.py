@@ -153,6 +153,6 @@ def fly_preset(velocity: float = FLY_VELOCITY) -> Params:
     """The fly-scaled starting point: the tuned preset at its regular-tripod velocity.
 
     Geometry stays Hector scale (lengths map by :func:`length_scale`, times by ``TIME_SCALE``);
-    the fit then moves velocity, swing speed and coordination parameters (``fit_targets``).
+    the fit then moves velocity, swing speed and coordination parameters (``fit.targets``).
     """
     return presets.get_preset("tuned", velocity)

@@ -40,9 +40,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from walknet_jax import fit, kinematics, presets, relax, sweep
-from walknet_jax.fit import ParamSpec, apply_specs
-from walknet_jax.fit_targets import Problem
+from walknet_jax import kinematics, presets, sweep
+from walknet_jax.fit import optimize, relax
+from walknet_jax.fit.optimize import ParamSpec, apply_specs
+from walknet_jax.fit.targets import Problem
 from walknet_jax.types import Config, Params
 
 
@@ -141,8 +142,8 @@ RECOVERY_SPECS = (
 RECOVERY_TRUTH = (0.85, 0.28, 0.9)
 #: Commanded velocity of the recorded windows, m/s.
 RECOVERY_VELOCITY = 0.5
-#: Adam with autodiff gradients through the 0.6 s windows (``fit.fit``).
-RECOVERY_FIT = fit.FitConfig(steps=120, lr=0.1, lr_final=0.01, grad="ad", patience=30)
+#: Adam with autodiff gradients through the 0.6 s windows (``optimize.fit``).
+RECOVERY_FIT = optimize.FitConfig(steps=120, lr=0.1, lr_final=0.01, grad="ad", patience=30)
 
 
 def recovery_problem(shots: Shots = Shots(), truth=RECOVERY_TRUTH) -> Problem:
