@@ -248,7 +248,7 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     host_devices.request_cpu_devices(args.cpu_devices)  # before JAX starts its backends
     if args.compile_cache:
-        from walknet_jax import compile_cache
+        from walknet_jax.cli import compile_cache
 
         compile_cache.enable(args.compile_cache)
     m = measure(args)

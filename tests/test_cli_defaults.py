@@ -7,7 +7,8 @@ import json
 import pytest
 
 import walknet_jax
-from walknet_jax import cli, info
+from walknet_jax import cli
+from walknet_jax.cli import info
 
 
 def all_parsers(parser, name="walknet"):

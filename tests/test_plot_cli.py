@@ -9,8 +9,9 @@ import argparse
 import numpy as np
 import pytest
 
-from walknet_jax import cli, plot_cli
+from walknet_jax import cli
 from walknet_jax.analysis import dataset_plots as dp
+from walknet_jax.cli import plot as plot_cli
 from walknet_jax.sweep import engine as sweep_engine
 from walknet_jax.sweep.spec import SweepSpec
 

@@ -276,7 +276,7 @@ def test_large_parts_written_by_worker_processes_are_the_inline_bytes(tmp_path):
 CACHE_CHILD = """
 import json, os, sys
 import jax
-from walknet_jax import compile_cache
+from walknet_jax.cli import compile_cache
 got = compile_cache.enable(sys.argv[1] if len(sys.argv) > 1 else None)
 print(json.dumps([None if got is None else str(got), jax.config.jax_compilation_cache_dir]))
 """

@@ -14,8 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
-from walknet_jax import cli_args, presets
-from walknet_jax.cli_args import UsageError
+from walknet_jax import presets
+from walknet_jax.cli import args as cli_args
+from walknet_jax.cli.args import UsageError
 from walknet_jax.sweep import join as sweep_join
 from walknet_jax.sweep.records import HELP as RECORDS_HELP
 
@@ -602,7 +603,9 @@ def _add_scenario(sub) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     """The ``walknet`` parser: global options, then one builder per subcommand."""
-    from walknet_jax import info, plot_cli, render_cli
+    from walknet_jax.cli import info
+    from walknet_jax.cli import plot as plot_cli
+    from walknet_jax.cli import render as render_cli
 
     parser = Parser(prog="walknet", description="Walknet stick-insect walking controller in JAX")
     parser.add_argument("--version", action=info.VersionAction)
@@ -632,7 +635,8 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     args.argv = sys.argv[1:] if argv is None else list(argv)  # for `sweep spec --processes`
     if argv is None:
-        from walknet_jax import compile_cache, host_devices
+        from walknet_jax import host_devices
+        from walknet_jax.cli import compile_cache
 
         host_devices.request_cpu_devices(args.cpu_devices)
         if not args.no_compile_cache:
