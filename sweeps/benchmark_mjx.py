@@ -168,7 +168,8 @@ def velocity_sweep(
     chunk: int,
 ) -> dict:
     """Closed-loop MJX velocity sweep: summary.csv + figures (no zarr needed)."""
-    from walknet_jax import cli, sweep
+    from walknet_jax import sweep
+    from walknet_jax.cli import sweep as cli_sweep
 
     cfg = Config(body="mjx", duration=duration)
     batched, table = sweep.grid(presets.get_preset(preset), sweep.parse_values(velocities), seeds)
@@ -178,7 +179,7 @@ def velocity_sweep(
     summary = sweep.summarize_record(record, cfg, table, preset, transient)
     out.mkdir(parents=True, exist_ok=True)
     summary.to_csv(out / "summary.csv", index=False)
-    cli._figures(record, summary, cfg, out, transient, f"{preset}, mjx")
+    cli_sweep.write_figures(record, summary, cfg, out, transient, f"{preset}, mjx")
     speed_err = (summary["speed_mps"] / summary["velocity"] - 1).abs()
     result = {
         "runs": len(summary),

@@ -8,6 +8,7 @@ import pytest
 
 import walknet_jax
 from walknet_jax import cli
+from walknet_jax.cli import common as cli_common
 from walknet_jax.cli import info
 
 
@@ -53,11 +54,11 @@ def test_run_help_prints_defaults_and_the_transient_rule():
 @pytest.mark.parametrize("body, duration, transient", [("mjx", 10, 10 / 3), ("kinematic", 60, 10)])
 def test_default_transient_fits_any_duration(body, duration, transient):
     args = cli.build_parser().parse_args(["run", "--body", body, "--duration", str(duration)])
-    cfg = cli._config(args)
+    cfg = cli_common.config(args)
     assert cfg.body == body and args.transient == pytest.approx(transient)
     args = cli.build_parser().parse_args(["run", "--duration", "5", "--transient", "6"])
     with pytest.raises(SystemExit, match="--transient must lie in"):
-        cli._config(args)
+        cli_common.config(args)
 
 
 def test_run_with_defaults_and_a_short_duration(tmp_path, capsys):

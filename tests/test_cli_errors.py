@@ -132,8 +132,9 @@ def test_console_script_exit_status_and_one_line():
 
 
 def test_no_function_in_the_cli_over_80_lines():
-    for module in ("cli.py", "cli_args.py"):
-        tree = ast.parse((ROOT / "walknet_jax" / module).read_text())
+    for path in sorted((ROOT / "walknet_jax" / "cli").glob("*.py")):
+        module = path.relative_to(ROOT / "walknet_jax").as_posix()
+        tree = ast.parse(path.read_text())
         for node in ast.walk(tree):
             if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
                 length = node.end_lineno - node.lineno + 1

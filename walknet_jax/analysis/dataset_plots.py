@@ -5,7 +5,7 @@ holds one row per run: the swept axes (``velocity``, ``amputated``, ``seed``, on
 ``SweepSpec`` axis) and the summary metrics (docs/design.md §6.1), each with its ``units``
 attribute, plus the runs' swing records. These functions turn such a store into the figures of
 :mod:`walknet_jax.analysis.plots` for any choice of axes, labelling every axis from the store's own
-units (``'1'`` is drawn as ``(–)``). ``walknet plot`` (:mod:`walknet_jax.plot_cli`) is their command
+units (``'1'`` is drawn as ``(–)``). ``walknet plot`` (:mod:`walknet_jax.cli.plot`) is their command
 line.
 
 Kinds: ``map`` (a metric against one axis, or a heat map over two axes), ``footfall`` (one run's
