@@ -26,7 +26,7 @@ from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parents[1] / "walknet_jax"
 MAX_LINES = 80
-#: Functions allowed over MAX_LINES (``path:qualname``, e.g. ``"walknet_jax/cli/__init__.py:main"``):
+#: Functions allowed over MAX_LINES (``path:qualname``, e.g. ``"walknet_jax/rollout.py:rollout"``):
 #: none. An entry is a debt to pay, not a licence: the test fails once it is paid.
 ALLOWED_LONG: frozenset[str] = frozenset()
 

@@ -16,17 +16,31 @@ The public names, imported on first use (``import walknet_jax`` loads neither JA
 - ``simulate`` — one hexapod, jitted (``rollout.rollout``) → ``Record``;
 - ``summarize`` — gait statistics of one Record (``sweep.summarize``) → dict;
 - ``sweep`` — velocity × amputation × start-posture sweep in memory (``sweep.sweep``) →
-  (summary DataFrame, batched Record); the module ``walknet_jax.sweep`` itself is callable;
+  (summary DataFrame, batched Record); the package ``walknet_jax.sweep`` itself is callable;
 - ``fit`` — multi-start bounded optimisation of Params against a loss (``fit.fit``; its free
-  parameters are ``fit.ParamSpec``, its settings ``fit.FitConfig``); the module
+  parameters are ``fit.ParamSpec``, its settings ``fit.FitConfig``); the package
   ``walknet_jax.fit`` itself is callable;
 - ``get_preset``, ``PRESETS`` — named parameter sets (``presets``);
 - ``Params`` (every array, sweepable), ``Config`` (static), ``Record`` (``types``, ``rollout``).
 
-``sweep`` and ``fit`` are also the names of the modules that hold them, which the package and
-its scripts import (``from walknet_jax import sweep``); those modules are made callable
+``sweep`` and ``fit`` are also the names of the packages that hold them, which the package and
+its scripts import (``from walknet_jax import sweep``); those packages are made callable
 (``callable_module``), so ``walknet_jax.sweep(...)`` and ``walknet_jax.sweep.grid(...)`` both
-work, however the module was first imported.
+work, however the package was first imported.
+
+The layout follows the architecture (each package's docstring lists its modules):
+
+- the vocabulary: ``types`` (Params, Config, states, sensors, commands), ``struct`` (the pytree
+  dataclass), ``legs`` (leg names, geometry, masks), ``kinematics`` (and its hot path
+  ``fastmath``); ``presets`` (named parameter sets); ``rollout`` (the closed loop, jitted and
+  vmapped) with ``host_devices`` (the batch sharded over CPU devices);
+- ``controller`` — Walknet itself, one module per box of the seed's Figs. 4–5;
+- ``bodies`` — the kinematic body and MuJoCo MJX physics, terrain, the MJCF model, rendering;
+- ``analysis`` — gait statistics, figures, datasets;
+- ``sweep`` — in-memory sweeps and the chunked, resumable sweep engine;
+- ``fit`` — fitting parameters to insect gait data;
+- ``scenarios`` — the behaviours of the seed's Section 4, each with its verdict;
+- ``cli`` — the ``walknet`` console script, one module per subcommand.
 """
 
 # Underscored: a plain ``import types`` would shadow the submodule ``walknet_jax.types``.
@@ -88,8 +102,9 @@ class CallableModule(_ModuleType):
 def callable_module(name: str) -> None:
     """Make the loaded module ``name`` callable as its function of the same last name.
 
-    Called at the end of that module, so that it holds however the module is first imported;
-    ``inspect.signature`` and ``help`` of the module then show that function's signature.
+    Called at the end of that module (a package: its ``__init__``), so that it holds however
+    the module is first imported; ``inspect.signature`` and ``help`` of the module then show
+    that function's signature.
 
     Args:
         name: the module's ``__name__``, e.g. ``"walknet_jax.sweep"``.

@@ -1,4 +1,4 @@
-"""1-D scans of the trajectory recovery loss (``walknet_jax.fit_recovery``) around the truth.
+"""1-D scans of the trajectory recovery loss (``walknet_jax.fit.recovery``) around the truth.
 
 Why ``walknet fit --target synthetic`` fits trajectories at ``tau_soft`` = 1.0: for each
 relaxation temperature, the data (foot x and swing indicator of the 16 windows of 0.6 s,
