@@ -1,6 +1,6 @@
 """Write one API reference page per module of walknet_jax (run by mkdocs-gen-files at build).
 
-Pages go to ``API/`` in the site (``API/index.md`` for the package, ``API/rules.md``,
+Pages go to ``API/`` in the site (``API/index.md`` for the package, ``API/controller/rules.md``,
 ``API/bodies/index.md`` …), so a module added, moved or renamed is documented without editing
 the docs; each page renders the module's docstrings with mkdocstrings.
 """

@@ -27,7 +27,7 @@
 # * `fit.fit` — Adam with gradient clipping on bounded parameters, several random starts at
 #   once (vmapped), early stopping. Its default gradient is a **smoothed (evolution-strategies)
 #   estimate**: automatic derivatives through a closed loop of switching units explode beyond
-#   about a second of simulated time (`tests/test_fit.py` compares them with finite
+#   about a second of simulated time (`tests/fit/test_fit.py` compares them with finite
 #   differences), so `grad="ad"` is only exact on short windows.
 #
 # Two fits, each short enough to watch:

@@ -1,4 +1,10 @@
-"""Shared fixtures: presets are built once per session (CPU, float32)."""
+"""Shared fixtures: presets are built once per session (CPU, float32).
+
+The test folders mirror the package (``tests/controller/`` tests ``walknet_jax/controller/``,
+and so on for ``bodies``, ``analysis``, ``sweep``, ``fit``, ``cli`` and ``scenarios``); the files
+directly in ``tests/`` check the whole package: its shape, public API, documentation,
+notebooks, the top-level modules and the records of the closed loop.
+"""
 
 import os
 

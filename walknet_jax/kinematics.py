@@ -84,7 +84,8 @@ def joint_coordinates(x, y, z) -> tuple[jnp.ndarray, jnp.ndarray, jnp.ndarray, j
     loops of their own. ``inverse_kinematics`` subtracts the coxa positions as one (6, 3) array
     and this function column by column: written as a call of this function it compiled, in
     some controller configurations, to other fused multiply-adds (Records 1 ulp apart between
-    dense and specialised Configs, ``tests/test_specialize.py``); both share ``_leg_angles``.
+    dense and specialised Configs, ``tests/controller/test_specialize.py``); both share
+    ``_leg_angles``.
     """
     coxa = legs.COXA_POSITIONS
     return _leg_angles(x - coxa[:, 0], y - coxa[:, 1], z - coxa[:, 2])

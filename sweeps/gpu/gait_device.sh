@@ -34,7 +34,8 @@ fi
     timeout 150 python3 sweeps/benchmark_gait.py --capacity lossless "${LOSSLESS[@]}" \
         --json "$WORK/lossless.json"
     echo "== device vs numpy test file on this backend"
-    timeout 300 python3 -m pytest -q -p no:cacheprovider tests/test_gait_device.py "${TESTS[@]}"
+    timeout 300 python3 -m pytest -q -p no:cacheprovider tests/analysis/test_gait_device.py \
+        "${TESTS[@]}"
     date -u
 } 2>&1 | tee "$LOG" "$WORK/gait_device.log"
 

@@ -2,8 +2,8 @@
 
 Both act only on a swinging leg and only when the ground is not where the swing expects it, so
 on flat ground they never fire: switched on, they leave the steps of a flat-ground walk unchanged
-(kinematic body: ``tests/test_scenario_searching.py``; MJX body, 4 s at 0.2 m/s: identical swing
-states, foot positions within 2e-7 m).
+(kinematic body: ``tests/scenarios/test_scenario_searching.py``; MJX body, 4 s at 0.2 m/s: identical
+swing states, foot positions within 2e-7 m).
 Both are off in the presets (``SwingReflexParams.search_gain = levator_gain = 0``); the
 scenarios of ``scenarios/searching.py`` switch them on.
 

@@ -363,7 +363,7 @@ def hard_window_stats(
 
     The same rollout as :func:`hard_stats` (``rollout.simulate``, ``Config(duration)``, the
     record after ``transient``); on hard records the soft estimators agree with ``gait.py`` to
-    about 0.02 (``tests/test_fit.py``). Piecewise constant in the parameters: use it with a
+    about 0.02 (``tests/fit/test_fit.py``). Piecewise constant in the parameters: use it with a
     gradient-free optimiser (``fit.cma``).
     """
     cfg = Config(duration=duration)

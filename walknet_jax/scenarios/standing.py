@@ -13,8 +13,8 @@ Claim judged: from stops commanded at several times (so at different postures, s
 in the air), from ``STANCE_WITHIN`` s after the stop on every leg is in stance until the restart,
 every foot stays fixed in the world (drift < 1 mm after ``SETTLE`` s), and after the restart
 every leg steps again (≥ 3 steps), the hexapod does not fall, and it walks at the speed it had
-before the stop (within 15 %). ``tests/test_standing.py`` covers standing from the start posture
-(v = 0); this scenario covers the transitions.
+before the stop (within 15 %). ``tests/controller/test_standing.py`` covers standing from the start
+posture (v = 0); this scenario covers the transitions.
 """
 
 from __future__ import annotations

@@ -29,7 +29,7 @@ from walknet_jax.sweep.spec import SweepSpec
 
 pytestmark = pytest.mark.slow  # starts several processes, each compiling its own programs
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 #: 4 velocities × 4 start postures = 16 runs of 1 s; chunks of 4: process 0 runs chunks 0 and
 #: 2, process 1 chunks 1 and 3.
 SPEC = {

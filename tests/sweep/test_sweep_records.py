@@ -28,7 +28,7 @@ from walknet_jax.sweep.writer import ChunkWriter
 
 pytestmark = pytest.mark.slow  # sweeps in every records mode, a SIGKILL and resume
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 #: 12 chunks of 7 runs (the last padded): 3 velocities × 2 masks × 14 start postures × 1 s.
 KILL = {
     "name": "kill",

@@ -19,7 +19,7 @@ import zarr
 from walknet_jax.sweep import engine as E
 from walknet_jax.sweep.spec import Axis, SpecError, SweepSpec, load_spec
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 #: 5 velocities × 4 start postures = 20 runs of 1 s; chunks of 7 → 7 + 7 + 6 (last one padded).
 BASE = {
     "name": "t",

@@ -143,7 +143,7 @@ def _search_module():
     import importlib.util
     from pathlib import Path
 
-    path = Path(__file__).resolve().parents[1] / "sweeps" / "research" / "random_start_search.py"
+    path = Path(__file__).resolve().parents[2] / "sweeps" / "research" / "random_start_search.py"
     spec = importlib.util.spec_from_file_location("random_start_search", path)
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)

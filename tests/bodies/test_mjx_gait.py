@@ -78,8 +78,9 @@ def test_period_falls_and_swing_stays_put(continuum):
 
 def test_tuned_mjx_differences_are_the_documented_ones():
     """``tuned_mjx`` = the first tuned preset without speed coupling and with the posture
-    adaptation after amputation (the identity for the intact body, ``tests/test_posture.py``);
-    ``tuned`` = the same plus its rule-2 change (all documented in ``presets``)."""
+    adaptation after amputation (the identity for the intact body,
+    ``tests/controller/test_posture.py``); ``tuned`` = the same plus its rule-2 change (all
+    documented in ``presets``)."""
     mjx_p, kin_p = presets.get_preset("tuned_mjx"), presets.get_preset("tuned")
     first = presets._tuned_2013()
 

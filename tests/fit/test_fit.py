@@ -295,7 +295,7 @@ def test_stick_heldout_summary_mean_se_and_verdict():
 
     from walknet_jax.fit import targets as fit_targets
 
-    path = Path(__file__).resolve().parents[1] / "sweeps" / "research" / "stick_heldout.py"
+    path = Path(__file__).resolve().parents[2] / "sweeps" / "research" / "stick_heldout.py"
     spec = importlib.util.spec_from_file_location("stick_heldout", path)
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
