@@ -24,6 +24,7 @@ import numpy as np
 from walknet_jax import legs, presets, sweep
 from walknet_jax.analysis import gait, plots
 from walknet_jax.sweep import engine as sweep_engine
+from walknet_jax.sweep import store as sweep_store
 from walknet_jax.sweep.spec import SweepSpec
 
 
@@ -35,7 +36,7 @@ def walks(summary) -> np.ndarray:
 
 def phase_plots(out: Path, spec: SweepSpec, summary) -> list[Path]:
     """Phase histograms of the remaining legs: intact and single amputations, median velocity."""
-    ds = sweep_engine.open_dataset(out)
+    ds = sweep_store.open_dataset(out)
     dt = float(ds["time"][0])
     vs = np.sort(summary["velocity"].unique())
     v = vs[len(vs) // 2]

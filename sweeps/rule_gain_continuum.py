@@ -33,6 +33,7 @@ from matplotlib.figure import Figure
 from walknet_jax import presets, sweep
 from walknet_jax.analysis import plots
 from walknet_jax.sweep import engine as sweep_engine
+from walknet_jax.sweep import store as sweep_store
 from walknet_jax.sweep.spec import Axis, SweepSpec
 from walknet_jax.types import RULE_NAMES
 
@@ -140,7 +141,7 @@ def figure(table: pd.DataFrame, path: Path, title: str) -> Path:
 
 def draw(out: Path) -> list[Path]:
     """``rule_gain_maps.csv`` and ``rule_gain_continuum.png`` from the finished sweep in out."""
-    ds = sweep_engine.open_dataset(out)
+    ds = sweep_store.open_dataset(out)
     spec = SweepSpec.from_dict(json.loads(ds.attrs["spec"]))
     cols = ["gain_vector", "velocity", "tcs", "frac_5down", "delay31_s", "period_s"]
     summary = ds[cols].to_dataframe().reset_index()

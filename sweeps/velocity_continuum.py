@@ -20,6 +20,7 @@ from pathlib import Path
 from walknet_jax import legs, presets, sweep
 from walknet_jax.analysis import plots
 from walknet_jax.sweep import engine as sweep_engine
+from walknet_jax.sweep import store as sweep_store
 from walknet_jax.sweep.spec import SweepSpec
 
 
@@ -48,7 +49,7 @@ def figures(out: Path, spec: SweepSpec, summary) -> list[Path]:
         path=out / "delay31_vs_period.png",
     )
     written = [out / "continuum.png", out / "delay31_vs_period.png"]
-    ds = sweep_engine.open_dataset(out)
+    ds = sweep_store.open_dataset(out)
     dt = float(ds["time"][0])
     first = summary[summary["replicate"] == 0].sort_values("velocity")
     for _, row in first.iloc[[0, len(first) // 2, -1]].drop_duplicates("run").iterrows():

@@ -17,6 +17,7 @@ import xarray as xr
 import zarr
 
 from walknet_jax.sweep import engine as E
+from walknet_jax.sweep import store as sweep_store
 from walknet_jax.sweep.spec import Axis, SpecError, SweepSpec, load_spec
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -78,7 +79,7 @@ def test_no_recompilation_between_chunks(ref, tmp_path):
     res2 = E.run_spec(other, tmp_path, chunk_size=7, progress=False)
     assert res2.n_chunks == 3 and res2.compiles == 0
     assert (E.compile_count(), BACKEND_COMPILES[0]) == before
-    ds = E.open_dataset(out)
+    ds = sweep_store.open_dataset(out)
     assert bool(ds["done"].all()) and ds.attrs["spec_hash"] == SweepSpec(**BASE).hash
     assert ds["swinging"].shape == (20, 100, 6) and ds["foot_x"].shape == (20, 20, 6)
     assert ds["velocity"].attrs["units"] == "m/s" and json.loads(ds.attrs["spec"])["seeds"] == 4
@@ -91,7 +92,7 @@ def test_config_identical_alone_in_chunk_of_7_and_256(ref):
     spec = SweepSpec(**BASE)
     c7 = E.run_in_memory(spec, chunk_size=7)
     c256 = E.run_in_memory(spec, chunk_size=256)
-    stored = E.open_dataset(ref[0])
+    stored = sweep_store.open_dataset(ref[0])
     for i in (0, 13, 19):
         alone = E.run_in_memory(spec, runs=[i], chunk_size=1)
         _same_run(c7, i, alone, 0)
@@ -129,7 +130,7 @@ def test_sharded_over_4_fake_cpu_devices(ref, tmp_path):
     )
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert json.loads(proc.stdout.strip().splitlines()[-1]) == [4, 3, [4, 4, 4]]
-    a, b = E.open_dataset(ref[0]), E.open_dataset(tmp_path)
+    a, b = sweep_store.open_dataset(ref[0]), sweep_store.open_dataset(tmp_path)
     assert b.attrs["n_devices"] == 4 and b.attrs["chunk_size"] == 8
     for k in ("swinging", "start_phase", "diverged", "fell", *GAIT):
         np.testing.assert_array_equal(a[k].values, b[k].values, err_msg=k)
@@ -173,7 +174,7 @@ def test_sigkill_midway_then_resume_gives_identical_dataset(ref, tmp_path):
     assert np.isfinite(zarr.open_array(str(tmp_path / E.STORE / "foot_x"))[7:14]).all()  # torn
     res = E.run_spec(SweepSpec(**BASE), tmp_path, chunk_size=7, progress=False)
     assert (res.chunks_skipped, res.chunks_run) == (1, 2)
-    a, b = E.open_dataset(ref[0]), E.open_dataset(tmp_path)
+    a, b = sweep_store.open_dataset(ref[0]), sweep_store.open_dataset(tmp_path)
     for ds in (a, b):
         ds.attrs.pop("created_utc")
     xr.testing.assert_identical(a.load(), b.load())

@@ -22,6 +22,7 @@ from walknet_jax import cli, legs
 from walknet_jax.analysis import gait
 from walknet_jax.sweep import engine as E
 from walknet_jax.sweep import records as sweep_records
+from walknet_jax.sweep import store as sweep_store
 from walknet_jax.sweep import writer as sweep_writer
 from walknet_jax.sweep.spec import Axis, SpecError, SweepSpec
 from walknet_jax.sweep.writer import ChunkWriter
@@ -71,7 +72,7 @@ def _done_chunks(out: Path) -> int:
 
 
 def _identical(a: Path, b: Path) -> None:
-    da, db = E.open_dataset(a), E.open_dataset(b)
+    da, db = sweep_store.open_dataset(a), sweep_store.open_dataset(b)
     for ds in (da, db):
         ds.attrs.pop("created_utc")
     xr.testing.assert_identical(da.load(), db.load())
@@ -111,13 +112,13 @@ def test_sigkill_of_the_cli_then_resume_gives_the_uninterrupted_store(records, t
         assert child.wait(timeout=30) == -signal.SIGKILL
     finally:
         child.kill()
-    done = E.open_dataset(killed)["done"].values
+    done = sweep_store.open_dataset(killed)["done"].values
     assert 2 * CHUNK <= done.sum() < done.size  # killed mid-sweep
     assert not (killed / "summary.csv").exists()
     assert cli.main(argv + ["--out", str(killed), "--resume"]) == 0
     assert cli.main(argv + ["--out", str(ref)]) == 0
     _identical(killed, ref)
-    ds = E.open_dataset(ref)
+    ds = sweep_store.open_dataset(ref)
     expected = SweepSpec(**KILL, records=records).record_mask()
     np.testing.assert_array_equal(ds["has_record"].values.astype(bool), expected)
     assert ("swinging" in ds) == (records != "none")
@@ -150,7 +151,7 @@ def varied(tmp_path_factory):
 
 def test_stored_summaries_equal_numpy_summaries_of_the_stored_records(varied):
     spec, out, res = varied
-    ds = E.open_dataset(out)
+    ds = sweep_store.open_dataset(out)
     dt = float(ds["time"][0])
     kept = np.flatnonzero(ds["has_record"].values)
     assert kept.tolist() == [0, 1, 2, 3, 4, 5, 7] and res.records.startswith("runs ")

@@ -66,10 +66,11 @@ def _run_engine(spec, out: Path, args, replace_other: bool):
     from walknet_jax.sweep import engine as sweep_engine
     from walknet_jax.sweep import lease as sweep_lease
     from walknet_jax.sweep import processes as sweep_processes
+    from walknet_jax.sweep import store as sweep_store
 
     overwrite = getattr(args, "overwrite", False)
     if replace_other and not overwrite:
-        stored = sweep_engine.stored_spec_hash(out)
+        stored = sweep_store.stored_spec_hash(out)
         overwrite = stored is not None and stored != spec.hash
     try:
         return sweep_engine.run_spec(
@@ -91,7 +92,7 @@ def _sweep(args, masks, name: str) -> int:
     import jax
 
     from walknet_jax import legs, sweep
-    from walknet_jax.sweep import engine as sweep_engine
+    from walknet_jax.sweep import store as sweep_store
     from walknet_jax.sweep.spec import SpecError, SweepSpec
 
     cfg = common.config(args)
@@ -125,7 +126,7 @@ def _sweep(args, masks, name: str) -> int:
     out = Path(args.out)
     res = _run_engine(spec, out, args, replace_other=True)
     summary = res.summary
-    ds = sweep_engine.open_dataset(out)
+    ds = sweep_store.open_dataset(out)
     figures = write_figures(ds, summary, cfg, out, args.transient, f"{args.preset}, {args.body}")
     if name == "amputation":
         from walknet_jax.analysis import plots

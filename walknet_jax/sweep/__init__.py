@@ -11,6 +11,7 @@ Modules:
 - ``batch`` — velocity × amputation × start-posture grids, run in compiled chunks, summarised;
 - ``spec`` — ``SweepSpec``: which configurations a sweep runs, validated before compiling;
 - ``engine`` — a spec run in chunks of compiled, sharded programs into ``dataset.zarr``;
+- ``store`` — ``dataset.zarr`` itself: its template, resuming it, reading it back;
 - ``program`` — the compiled programs of one chunk: rollouts, on-device gait summaries;
 - ``records`` — which runs keep their full records (``none``, ``all``, ``every K`` …);
 - ``writer`` — the background writer of chunks and their done flags;
