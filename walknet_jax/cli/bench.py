@@ -30,6 +30,7 @@ def cmd_bench(args) -> int:
 
 
 def add_parser(sub) -> None:
+    """Register ``walknet bench`` on the CLI's subparsers."""
     bench = sub.add_parser(
         "bench", help="closed-loop throughput (kinematic; mjx also times bare mjx.step)"
     )

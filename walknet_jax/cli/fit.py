@@ -45,6 +45,7 @@ def cmd_fit(args) -> int:
 
 
 def add_parser(sub) -> None:
+    """Register ``walknet fit`` on the CLI's subparsers."""
     fit = sub.add_parser(
         "fit",
         help="fit parameters to synthetic, fly or stick-insect targets (docs/design.md §7)",

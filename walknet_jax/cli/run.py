@@ -64,6 +64,7 @@ def cmd_run(args) -> int:
 
 
 def add_parser(sub) -> None:
+    """Register ``walknet run`` on the CLI's subparsers."""
     run = sub.add_parser(
         "run", help="one hexapod at one velocity: record, summary.json, footfall.png"
     )

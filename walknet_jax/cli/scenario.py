@@ -34,6 +34,7 @@ def cmd_scenario(args) -> int:
 
 
 def add_parser(sub) -> None:
+    """Register ``walknet scenario`` on the CLI's subparsers."""
     sc = sub.add_parser(
         "scenario",
         help="the seed's Section-4 behaviours: backward, standing, curve, disturbances, …",

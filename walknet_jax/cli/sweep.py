@@ -192,6 +192,8 @@ def cmd_sweep_spec(args) -> int:
 
 
 def add_parser(sub) -> None:
+    """Register ``walknet sweep`` (``velocity``, ``amputation``, ``spec``) on the CLI's
+    subparsers."""
     sw = sub.add_parser("sweep", help="batched sweeps: velocity, amputation")
     sw_sub = sw.add_subparsers(dest="kind", required=True)
     for kind, help_ in (
