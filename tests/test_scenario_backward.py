@@ -5,7 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from walknet_jax import controller, coordination, legs, presets, rules
+from walknet_jax import channels, controller, legs, presets, rules
 from walknet_jax import types as T
 from walknet_jax.legs import leg_index as I
 from walknet_jax.scenarios import backward
@@ -37,15 +37,29 @@ def test_backward_rules_mirror_front_and_hind():
     again = rules.backward_rules(bw)
     for f in rules.EDGE_FIELDS:
         np.testing.assert_array_equal(np.asarray(getattr(again, f)), np.asarray(getattr(r, f)))
-        fwd = rules.rules_for_direction(r, jnp.float32(1.0))
-        np.testing.assert_array_equal(np.asarray(getattr(fwd, f)), np.asarray(getattr(r, f)))
+    # The controller's edge tables select exactly these: the tables walking forward, the
+    # backward rules' walking backward (every edge, channels.ALL_EDGES).
+    tables = channels.edge_tables(presets.get_preset("tuned"), channels.ALL_EDGES)
+    for d, want in ((1.0, r), (-1.0, bw)):
+        d = jnp.float32(d)
+        for f in (n for names in rules.RULE_TABLES for n in names):
+            got = np.asarray(channels.entries(tables, f, d)).reshape(6, 6)
+            np.testing.assert_array_equal(got, np.asarray(getattr(want, f)), err_msg=f)
+        got = np.asarray(channels.coactivation(tables, d))
+        np.testing.assert_array_equal(got, np.asarray(want.r5_coactivation))
 
 
 def test_backward_unit_drives_mirrored_channels():
     params = presets.get_preset("tuned", velocity=-0.2)
     ones, zeros = jnp.ones(6), jnp.zeros(6)
-    drive = np.asarray(coordination.channel_inputs(0.0, 1.0, ones, zeros, ones, params))
-    bw_masks = np.asarray(rules.edge_masks(rules.backward_rules(params.rules)))
+    edges = channels.ALL_EDGES
+    tables = channels.edge_tables(params, edges)
+    drive = channels.channel_inputs(0.0, 1.0, ones, zeros, ones, tables, edges)
+    drive = np.asarray(channels.as_table(drive, edges))
+    # The backward rules' edges: their tables' non-zeros (rule 5: the diagonal).
+    bw = rules.backward_rules(params.rules)
+    nonzero = lambda name: np.abs(np.asarray(getattr(bw, name))) > 0
+    bw_masks = np.stack([np.eye(6) if n is None else nonzero(n) for n in channels.MASK_TABLE])
     # Only the backward edges, fully driven; the middle-leg channel stays shut (intact legs).
     middle = T.RULE_NAMES.index("middle_leg")
     np.testing.assert_array_equal(drive[:middle], bw_masks[:middle])

@@ -174,7 +174,7 @@ def test_search_variant_at_its_base_point_is_tuned_coupled_and_moves_only_what_i
 def test_contra_rule2_probe_with_the_ipsilateral_window_changes_nothing():
     import jax.numpy as jnp
 
-    from walknet_jax import presets, rules
+    from walknet_jax import channels, coordination, presets
     from walknet_jax.types import Config
 
     search = _search_module()
@@ -182,15 +182,20 @@ def test_contra_rule2_probe_with_the_ipsilateral_window_changes_nothing():
     r = p.rules
     patched = search.contra_rule2_window(float(r.r2_start), 0.0, float(r.r2_duration))
     swinging = jnp.array([0.0, 1.0, 0.0, 0.0, 1.0, 0.0])
-    foot_x, pep_x, aep_x = jnp.zeros(6), jnp.full(6, -0.1), jnp.full(6, 0.1)
+    targets = (jnp.zeros(6), jnp.full(6, -0.1), jnp.full(6, 0.1), 1.0)  # foot, PEP, AEP x; fw
     load = jnp.zeros(6)
+    edges = channels.ALL_EDGES
+    tables = channels.edge_tables(p, edges)
+
+    def table(rule_shifts, k):  # (N_RULES, 6, 6) shifts, k steps after each leg's last onset
+        shifts = rule_shifts(p, cfg, (swinging, jnp.full(6, k)), targets, load, tables)
+        return np.asarray(channels.as_table(shifts, edges))
+
     for k in (10, 26, 29, 40):  # control steps since each leg's last swing/stance onset
-        args = (swinging, jnp.full(6, k), foot_x, pep_x, aep_x, 1.0, 0.6, load, r, cfg)
-        np.testing.assert_allclose(patched(*args), rules.all_shifts(*args), atol=1e-7)
+        np.testing.assert_allclose(table(patched, k), table(coordination.rule_shifts, k), atol=1e-7)
     # A window at 0.1-0.15 s after stance onset: the contralateral rule-2 shift moves there.
     early = search.contra_rule2_window(0.1, 0.0, 0.05)
-    args = (swinging, jnp.full(6, 12), foot_x, pep_x, aep_x, 1.0, 0.6, load, r, cfg)
-    r2 = np.asarray(early(*args))[1]
+    r2 = table(early, 12)[1]
     l1, r1 = 0, 3  # L1, R1
     assert r2[l1, r1] == pytest.approx(float(r.r2_shift[l1, r1]))  # L1 in stance → R1
-    assert np.asarray(rules.all_shifts(*args))[1][l1, r1] == 0.0
+    assert table(coordination.rule_shifts, 12)[1][l1, r1] == 0.0

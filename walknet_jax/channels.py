@@ -1,18 +1,24 @@
-"""Sparse coordination channels: only the rules' real edges are carried (seed Sect. 3.2–3.3).
+"""Coordination channels on an edge list: one channel unit per (rule, sender, receiver) edge.
 
-The dense controller carries one channel unit per (rule, sender, receiver), ``(N_RULES, 6, 6)``
-= 216 units, and updates all of them every step, although each rule connects only a few pairs
-(the presets: 56 edges for both walking directions together, 38 of them for one). With a static
-edge list ``Config.rule_edges`` (``(rule, sender, receiver)`` triples, sorted) the controller
-carries and updates only those channels, shape ``(E,)``, and computes each edge's PEP shift as
-its table entry times a per-sender factor (``rules.rule1_activity`` …), exactly the dense
-rule's expression for that entry. A channel left out only ever multiplies a zero table entry,
-so the dense and the sparse form give the same shifts; only the per-receiver sums run in another
-order (float rounding, ~1e-8 m).
+Each influence of rules 1–5 and the middle-leg influence reaches its receiver through a
+coordination-channel unit (seed Sect. 3.2–3.3, Fig. 4). The controller carries these units as
+one vector ``(E,)`` over a static, sorted edge list, and every step computes each edge's drive
+(``channel_inputs``), its gated output (``gated``), its PEP shift (``shifts``: the rule's table
+entry times its sender's activity, ``rules.edge_shift``) and each receiver's sums
+(``pep_shift``, ``sender_sum`` for rule 4's target). There is one such code path for two lists:
 
-``edges_for(rules)`` builds the list from concrete Params: every (sender, receiver) where a
-table that feeds the rule is non-zero, in either walking direction (front↔hind mirrored,
-``rules.backward_rules``). ``specialize.specialize`` sets it at the rollout boundary.
+- ``ALL_EDGES``, all ``N_RULES · 6 · 6`` = 216 edges, for a Config whose ``rule_edges`` is
+  None: the fully general controller of a fit, a gradient or a user's own jit (traced Params);
+- ``Config.rule_edges``, only the edges whose tables are non-zero in either walking direction
+  (``edges_for``; the presets: 56), set from concrete Params by ``specialize.specialize`` at
+  the rollout boundary.
+
+A channel left out only ever multiplies a zero table entry, so both give the same shifts. Two
+steps have an implementation per list (``Topology.dense``): the values at the edges' senders and
+receivers (broadcasts for ``ALL_EDGES``, static gathers for a sub-list) and the per-receiver
+sums (over the (rule, sender) axes of the reshaped ``(N_RULES, 6, 6)`` table for ``ALL_EDGES``,
+one-hot products for a sub-list; the two sum in another order, float rounding ~1e-8 m).
+``as_table`` scatters an edge vector into its ``(N_RULES, 6, 6)`` table (plots, records).
 """
 
 from __future__ import annotations
@@ -25,27 +31,26 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from walknet_jax import pep
+from walknet_jax import motivation, pep
 from walknet_jax import rules as R
 from walknet_jax import types as T
 
 #: Leg index mirrored front↔hind (L1↔L3, R1↔R3): backward table (s, k) = forward (M[s], M[k]).
-MIRROR = np.argmax(R.FRONT_HIND_MIRROR, axis=1)
-#: Per rule (order of ``types.RULE_NAMES``): the table whose non-zeros gate its channel drive
-#: (``rules.edge_masks``; None = the diagonal, rule 5), and the tables its shifts multiply.
-MASK_TABLE = ("r1_swing_shift", "r2_shift", "r3_shift", "r4_weight", None, "middle_shift")
-EDGE_TABLES = (
-    ("r1_swing_shift",),
-    ("r2_shift",),
-    ("r3_shift",),
-    ("r4_weight",),
-    (),
-    ("middle_shift", "middle_trigger_shift"),
-)
+MIRROR = R.MIRROR
+#: Per rule (order of ``types.RULE_NAMES``): the table whose non-zeros are the edges whose
+#: channel is driven (None = the diagonal, rule 5), and the weight tables whose non-zeros make
+#: an edge of the list (``edges_for``; ``rules.RULE_TABLES`` less the 0/1 selectors).
+MASK_TABLE = tuple(names[0] if names else None for names in R.RULE_TABLES)
+EDGE_TABLES = tuple(tuple(n for n in names if n not in R.SELECTORS) for names in R.RULE_TABLES)
 #: Precision of the per-receiver sums (one-hot products): float32 on every backend.
 _EXACT = jax.lax.Precision.HIGHEST
-#: Every (rule, sender, receiver): the dense channel set.
+#: Every (rule, sender, receiver), sorted: the edge list of a Config without ``rule_edges``.
 ALL_EDGES = tuple((r, s, k) for r in range(T.N_RULES) for s in range(6) for k in range(6))
+
+
+def edges_of(cfg: T.Config | None) -> tuple:
+    """The edge list a Config carries: ``cfg.rule_edges``, or ``ALL_EDGES`` where it is unset."""
+    return cfg.rule_edges if cfg is not None and cfg.rule_edges else ALL_EDGES
 
 
 def edges_for(rules: T.RuleParams) -> tuple:
@@ -78,8 +83,10 @@ class Topology(NamedTuple):
     sender: np.ndarray
     receiver: np.ndarray
     slices: tuple  # per rule: slice of its edges
-    receiver_sum: np.ndarray  # (E, 6) one-hot of the receiver, 0 on rule-4 edges
-    r4_sum: np.ndarray  # (E_4, 6) one-hot of the receiver of each rule-4 edge
+    onehot: np.ndarray  # (E, 6) one-hot of each edge's receiver
+    receiver_sum: np.ndarray  # (E, 6) ``onehot``, 0 on rule-4 edges
+    own: np.ndarray  # (E,) 1.0 where the edge's sender is its receiver
+    dense: bool  # the list is ``ALL_EDGES``
 
 
 @functools.lru_cache(maxsize=32)
@@ -93,14 +100,21 @@ def topology(edges: tuple) -> Topology:
     slices = tuple(slice(int(a), int(b)) for a, b in itertools.pairwise(bounds))
     onehot = np.eye(6, dtype=np.float32)[receiver]
     receiver_sum = np.where((rule == 3)[:, None], 0.0, onehot).astype(np.float32)
-    return Topology(rule, sender, receiver, slices, receiver_sum, onehot[slices[3]])
+    own = (sender == receiver).astype(np.float32)
+    dense = tuple(edges) == ALL_EDGES
+    return Topology(rule, sender, receiver, slices, onehot, receiver_sum, own, dense)
 
 
 def _at_edges(vectors: jnp.ndarray, topo: Topology) -> tuple[jnp.ndarray, jnp.ndarray]:
     """(n, 6) per-leg vectors → their values at each edge's sender and receiver, (n, E) each.
 
-    (Static gathers; products with one-hot matrices measured slower in the full step.)
+    ``ALL_EDGES``: broadcasts over the (rule, sender, receiver) axes. A sub-list: static
+    gathers (products with one-hot matrices measured slower in the full step).
     """
+    if topo.dense:
+        n, shape = vectors.shape[0], (vectors.shape[0], T.N_RULES, 6, 6)
+        at_s = jnp.broadcast_to(vectors[:, None, :, None], shape).reshape(n, -1)
+        return at_s, jnp.broadcast_to(vectors[:, None, None, :], shape).reshape(n, -1)
     return vectors[:, topo.sender], vectors[:, topo.receiver]
 
 
@@ -119,27 +133,17 @@ def _masks(topo: Topology, rules: T.RuleParams, direction: int | None):
     return jnp.concatenate(parts)
 
 
-#: Rule index → the RuleParams tables its per-edge shifts (and rule 4's target) read.
-SHIFT_TABLES = {
-    0: ("r1_swing_shift",),
-    1: ("r2_shift",),
-    2: ("r3_shift", "r3_is_ipsi"),
-    3: ("r4_weight",),
-    5: ("middle_shift", "middle_trigger_shift"),
-}
-
-
 def edge_tables(params: T.Params, edges: tuple) -> dict:
     """Loop-invariant per-edge values of one hexapod's Params (the gathers of the tables).
 
-    ``rollout.simulate`` computes them once per rollout (``controller.prepare``), outside the
-    time scan, so the step itself does no gathers from (6, 6) tables.
+    ``controller.prepare`` computes them once per rollout, outside the time scan, so the step
+    itself does no gathers from (6, 6) tables.
 
     Returns:
         dict of ``mask_fw``, ``mask_bw`` (E,) drive masks walking forward / backward,
         ``inhibition``, ``gain`` (E,) of each edge's rule, ``missing`` (E,) the receiver's
         middle leg missing, ``coactivation`` (fw, bw) (6, 6) rule-5 tables, and per table
-        name of ``SHIFT_TABLES`` (fw, bw) entries on its rule's edges.
+        name of ``rules.RULE_TABLES`` (fw, bw) entries on its rule's edges.
     """
     topo = topology(edges)
     rules = params.rules
@@ -151,7 +155,7 @@ def edge_tables(params: T.Params, edges: tuple) -> dict:
         "missing": pep.middle_leg_missing(params.leg_mask)[topo.receiver],
         "coactivation": (rules.r5_coactivation, rules.r5_coactivation[MIRROR][:, MIRROR]),
     }
-    for r, names in SHIFT_TABLES.items():
+    for r, names in enumerate(R.RULE_TABLES):
         sl = topo.slices[r]
         s, k = topo.sender[sl], topo.receiver[sl]
         for name in names:
@@ -168,7 +172,16 @@ def init_channels(rules: T.RuleParams, direction, edges: tuple) -> jnp.ndarray:
 
 
 def channel_inputs(o_forward, o_backward, o_leg, o_target_fw, o_target_bw, tables, edges):
-    """(E,) inputs of the edges' channel units: ``coordination.channel_inputs`` at the edges.
+    """(E,) inputs of the edges' coordination-channel units.
+
+    The channels of the forward rules' edges are driven by the forward unit, those of the
+    backward rules' edges (front↔hind mirrored, ``rules.backward_rules``) by the backward unit
+    (seed Sect. 3.3, Fig. 4: the fw/bw units select the coordination influences). A channel
+    requires both legs' leg units; rule 4 channels are driven by the receiver's target_fw
+    (target_bw) unit; the middle-leg channel opens only when the middle leg of that side is
+    missing. ``rules.channel_inhibition`` is an inhibitory input per rule (curve walking
+    silences rule 4 this way, seed Sect. 4). In forward walking the backward terms are exactly
+    0, so the inputs equal those of the forward-only network.
 
     Args:
         o_forward: () forward unit output (``o_backward``: the backward unit's).
@@ -191,67 +204,75 @@ def channel_inputs(o_forward, o_backward, o_leg, o_target_fw, o_target_bw, table
     return fw + bw - tables["inhibition"]
 
 
+def gated(channel: jnp.ndarray, tables: dict) -> jnp.ndarray:
+    """(E,) channel outputs times their rule's gain: the weight of each edge's influence."""
+    return motivation.outputs(channel) * tables["gain"]
+
+
+def entries(tables: dict, name: str, direction) -> jnp.ndarray:
+    """The walking direction's entries of table ``name`` on its rule's edges (``edge_tables``)."""
+    fw, bw = tables[name]
+    return jnp.where(direction > 0, fw, bw)
+
+
 def shifts(activity: dict, tables: dict, direction, edges: tuple) -> jnp.ndarray:
-    """(E,) PEP shift of each edge before gating, m (``rules.all_shifts`` at the edges).
+    """(E,) PEP shift of each edge before gating, m (``rules.edge_shift`` of its rule).
 
     Args:
-        activity: per-sender factors (6,) each: ``r1``, ``r2``, ``r3_ipsi``, ``r3_contra``,
-            ``stance``, ``r5_own``, ``middle_hold``, ``middle_trigger`` (``rules.*_activity``).
+        activity: per-sender factors (6,) each (``rules.activities``).
         tables: ``edge_tables`` (forward and mirrored backward entries).
         direction: () +1 forward, −1 backward.
     """
     topo = topology(edges)
-    fwd = direction > 0
-
-    def at(name):
-        fw, bw = tables[name]
-        return jnp.where(fwd, fw, bw)
-
     names = ("r1", "r2", "r3_ipsi", "r3_contra", "stance", "r5_own", "middle_hold")
     names = (*names, "middle_trigger")
     values, _ = _at_edges(jnp.stack([activity[n] for n in names]), topo)
-    a = dict(zip(names, values, strict=True))
+    table = lambda name: entries(tables, name, direction)
     parts = []
     for r, sl in enumerate(topo.slices):
-        if r == 0:
-            parts.append(at("r1_swing_shift") * a["r1"][sl])
-        elif r == 1:
-            parts.append(at("r2_shift") * a["r2"][sl])
-        elif r == 2:
-            ipsi = at("r3_is_ipsi")
-            act = ipsi * a["r3_ipsi"][sl] + (1.0 - ipsi) * a["r3_contra"][sl]
-            parts.append(at("r3_shift") * act * a["stance"][sl])
-        elif r == 3:
-            parts.append(jnp.zeros(sl.stop - sl.start))  # rule 4 moves the AEP, not the PEP
-        elif r == 4:
-            parts.append(a["r5_own"][sl])
-        else:
-            hold = at("middle_shift") * a["middle_hold"][sl]
-            parts.append(hold + at("middle_trigger_shift") * a["middle_trigger"][sl])
+        a = {n: v[sl] for n, v in zip(names, values, strict=True)}
+        parts.append(R.edge_shift(r, a, table, topo.own[sl]))
     return jnp.concatenate(parts)
 
 
 def coactivation(tables: dict, direction) -> jnp.ndarray:
-    """(6, 6) rule-5 coactivation table of the walking direction (``rules_for_direction``)."""
+    """(6, 6) rule-5 coactivation table of the walking direction (``rules.backward_rules``)."""
     fw, bw = tables["coactivation"]
     return jnp.where(direction > 0, fw, bw)
 
 
 def pep_shift(edge_shifts: jnp.ndarray, gated: jnp.ndarray, edges: tuple) -> jnp.ndarray:
     """(6,) total PEP shift of each receiver: Σ over its edges of shift · gated channel, m."""
-    # HIGHEST: a full float32 sum on GPUs too (their default f32 matmul may round to TF32).
     contributions = edge_shifts * gated
-    return jnp.dot(contributions, topology(edges).receiver_sum, precision=_EXACT)
-
-
-def rule4_target(foot_x, aep_x, pep_x, gated, tables, rules, direction, edges: tuple):
-    """(6,) rule-4 swing target x (``target_net.rule4_target`` with the edges' channels), m."""
     topo = topology(edges)
-    sl = topo.slices[3]
-    fw, bw = tables["r4_weight"]
-    weight = jnp.where(direction > 0, fw, bw)
-    mid = 0.5 * (aep_x + pep_x)
-    terms = (foot_x - mid)[topo.sender[sl]] * (weight * gated[sl])
-    offset = jnp.dot(terms, topo.r4_sum, precision=_EXACT)
-    limit = rules.r4_max_offset
-    return aep_x + jnp.clip(offset, -limit, limit)
+    if topo.dense:  # summed over the (rule, sender) axes of the (N_RULES, 6, 6) table
+        return jnp.sum(contributions.reshape(T.N_RULES, 6, 6), axis=(0, 1))
+    # HIGHEST: a full float32 sum on GPUs too (their default f32 matmul may round to TF32).
+    return jnp.dot(contributions, topo.receiver_sum, precision=_EXACT)
+
+
+def sender_sum(values: jnp.ndarray, weights: jnp.ndarray, rule: int, edges: tuple):
+    """(6,) Σ over each receiver's edges of rule ``rule`` of ``values[sender] · weight``.
+
+    Args:
+        values: (6,) one value per sender leg.
+        weights: (E_r,) one weight per edge of the rule (``of_rule``).
+    """
+    topo = topology(edges)
+    if topo.dense:  # the rule's (6, 6) sender × receiver table
+        return jnp.dot(values, weights.reshape(6, 6), precision=_EXACT)
+    sl = topo.slices[rule]
+    return jnp.dot(values[topo.sender[sl]] * weights, topo.onehot[sl], precision=_EXACT)
+
+
+def of_rule(x: jnp.ndarray, rule: int, edges: tuple) -> jnp.ndarray:
+    """(E_r,) the entries of an (E,) edge vector on the edges of rule ``rule``."""
+    return x[topology(edges).slices[rule]]
+
+
+def as_table(x: jnp.ndarray, edges: tuple) -> jnp.ndarray:
+    """An (…, E) edge vector (a state's ``channel``) as its (…, N_RULES, 6, 6) table
+    ``[rule, sender, receiver]``, 0 where the list has no edge."""
+    topo = topology(edges)
+    table = jnp.zeros((*x.shape[:-1], T.N_RULES, 6, 6), x.dtype)
+    return table.at[..., topo.rule, topo.sender, topo.receiver].set(x)

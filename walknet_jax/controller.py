@@ -114,17 +114,17 @@ def early_swing(swinging, time_in_state, mp: T.MotivationParams, cfg: Config) ->
 def prepare(params: Params, cfg: Config) -> dict:
     """Loop-invariant values of ``walknet_step`` that depend on Params only (static Config).
 
-    The per-edge rule tables of ``Config.rule_edges`` (``channels.edge_tables``) and the
-    gathered motivation weights of ``Config.motivation_connections``; empty for the dense
-    Config. ``rollout.simulate`` computes it once per rollout, outside the time scan, and
-    passes it to every step (gathers inside the scan are not hoisted by XLA on CPU). Always
-    holds ``"swing"``, the Swing-net/Target-net parameters with the step ranges adapted to the
-    leg mask (``posture.adapted_swing``; ``params.swing`` itself for the intact body).
+    ``"edges"``: the per-edge rule tables of the Config's edge list (``channels.edge_tables``
+    of ``channels.edges_of(cfg)``); ``"swing"``: the Swing-net/Target-net parameters with the
+    step ranges adapted to the leg mask (``posture.adapted_swing``; ``params.swing`` itself for
+    the intact body); ``"weights"``, where the Config carries a sparse or smaller motivation
+    network: its gathered weights. ``rollout.simulate``, ``relax.run`` and ``fit_straight.run``
+    compute it once per rollout, outside the time scan, and pass it to every step (gathers
+    inside the scan are not hoisted by XLA on CPU).
     """
     out = {"swing": posture.adapted_swing(params)}
     n = T.n_units(cfg)
-    if cfg.rule_edges:
-        out["edges"] = channels.edge_tables(params, cfg.rule_edges)
+    out["edges"] = channels.edge_tables(params, channels.edges_of(cfg))
     if cfg.motivation_connections and cfg.motivation_weights is None:
         out["weights"] = motivation.gather_weights(
             params.motivation.weights, cfg.motivation_connections, n

@@ -63,7 +63,7 @@ def _rules_seed2013() -> dict:
         # the hind leg swings or is in the early part of its stance and lifts when the hind leg
         # passes thr = L (0.5 + 0.35 v), so the two alternate (scenario `amputation`): with a
         # constant swing of ≈ 0.24 s, lift-off at half the hind leg's period needs the hind leg
-        # 0.53 L ahead of its PEP at 0.1 m/s and 0.76 L at 0.75 m/s (rules.middle_leg_influence).
+        # 0.53 L ahead of its PEP at 0.1 m/s and 0.76 L at 0.75 m/s (rules.middle_leg_activity).
         middle_trigger_shift=0.30 * legs.IPSI_HIND_TO_FRONT,
         middle_threshold=np.array([0.5, 0.35]),
         pep_min_length=np.array(0.05),

@@ -30,7 +30,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from walknet_jax import controller, motivation, target_net
+from walknet_jax import channels, controller, motivation, target_net
 from walknet_jax import types as T
 from walknet_jax.bodies import kinematic
 from walknet_jax.struct import PyTreeNode
@@ -76,20 +76,22 @@ def init_carry(params: Params, cfg: Config, key=None) -> RelaxedCarry:
 
 def relaxed_step(params: Params, cfg: Config, carry: RelaxedCarry) -> RelaxedCarry:
     """One control step of controller + kinematic body with the soft timer and soft latch."""
+    prepared = controller.prepare(params, cfg)
     sensors = kinematic.sense(params, cfg, carry.body)
     prev = carry.ctrl
     new, commands = controller.walknet_step(
-        params, cfg, prev.replace(time_in_state=carry.timer), sensors
+        params, cfg, prev.replace(time_in_state=carry.timer), sensors, prepared
     )
     s = new.swinging
     change = jnp.clip(jnp.abs(s - prev.swinging), 0.0, 1.0)
     timer = (1.0 - change) * (carry.timer + 1.0)
-    leg_o = motivation.leg_outputs(new.activation)
-    aep_x, pep_x = target_net.memories(leg_o[T.TARGET_FW], leg_o[T.TARGET_BW], params.swing)
-    gated = motivation.outputs(new.channel) * params.rules.gain[:, None, None]
+    units = motivation.read_units(new.activation)
+    aep_x, pep_x = target_net.memories(units.leg[T.TARGET_FW], units.leg[T.TARGET_BW], params.swing)
+    tables = prepared["edges"]
     fresh = target_net.rule4_target(
-        sensors.foot_positions[:, 0], aep_x, pep_x, gated[3], params.rules
-    )
+        sensors.foot_positions[:, 0], aep_x, pep_x, channels.gated(new.channel, tables), tables,
+        params.rules, units.direction, channels.edges_of(cfg),
+    )  # fmt: skip
     new = new.replace(time_in_state=timer, aep_target=s * prev.aep_target + (1.0 - s) * fresh)
     body = kinematic.advance(params, cfg, carry.body, commands)
     return RelaxedCarry(ctrl=new, body=body, timer=timer)

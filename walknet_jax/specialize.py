@@ -2,9 +2,10 @@
 
 Parts of the controller cost every step whether or not they can act:
 
-* the coordination channels: dense ``(N_RULES, 6, 6)`` = 216 units, of which the presets use 56
-  (both walking directions); ``Config.rule_edges`` carries only the listed edges
-  (``channels.py``, same shifts up to float rounding of the per-receiver sums);
+* the coordination channels: one unit per (rule, sender, receiver), 216, of which the presets
+  use 56 (both walking directions); ``Config.rule_edges`` carries only the listed edges
+  (``channels.py``: the same code on the shorter list, the same shifts up to float rounding of
+  the per-receiver sums);
 * rule 6, the treading-on-tarsus reflex (``rule6.py``): off exactly when ``Rule6Params.gain``
   is 0 (the presets); ``Config.rule6 = False`` compiles it out;
 * the motivation network's ``W @ o``: dense 34 × 34 per configuration, of which the presets
@@ -21,7 +22,7 @@ Parts of the controller cost every step whether or not they can act:
   ``hector2021``); ``Config.primitive_units = False`` carries the seed's 34 units only, so those
   presets compute exactly what they did before the units existed.
 
-The Config defaults (``None``) keep everything in: the dense channels, rule 6 and the reflexes
+The Config defaults (``None``) keep everything in: every channel, rule 6 and the reflexes
 are traced and switched by their Params, so a function that traces Params (a fit, a gradient, a
 user's own jit) behaves as before. ``specialize`` is applied by ``rollout.rollout`` and
 ``rollout.rollout_batch`` to concrete Params: it fills each ``None`` from the Params (the edge
@@ -95,8 +96,8 @@ def check(params: Params, cfg: Config) -> None:
 def specialize(params: Params, cfg: Config) -> Config:
     """``cfg`` with its ``None`` switches decided from concrete ``params`` (see module doc).
 
-    Traced Params (inside a jit, grad or vmap) return ``cfg`` unchanged: the dense, fully
-    general controller.
+    Traced Params (inside a jit, grad or vmap) return ``cfg`` unchanged: the fully general
+    controller (every channel, ``channels.ALL_EDGES``).
 
     Args:
         params: parameters of one hexapod or a batch (any leading axes).

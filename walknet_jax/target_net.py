@@ -5,14 +5,15 @@ motivation units (a WTA pair driven by the global forward/backward units). Rule 
 the swing target of a middle or hind leg follows the current foot position of its ipsilateral
 anterior neighbour, mapped into the receiver's workspace: the sender's offset from the middle of
 its own stance range is added to the receiver's default AEP (so a sender at mid-stance gives the
-default AEP), limited to ``± r4_max_offset``. Front legs keep their default AEP.
+default AEP), limited to ``± r4_max_offset``. Front legs keep their default AEP. Its weights
+and channels are those of rule 4's edges in the controller's edge list (``channels.py``).
 """
 
 from __future__ import annotations
 
-import jax
 import jax.numpy as jnp
 
+from walknet_jax import channels
 from walknet_jax.types import RuleParams, SwingParams
 
 
@@ -28,27 +29,24 @@ def memories(o_target_fw: jnp.ndarray, o_target_bw: jnp.ndarray, swing: SwingPar
     return aep, pep
 
 
-def rule4_target(
-    foot_x: jnp.ndarray,
-    aep_x: jnp.ndarray,
-    pep_x: jnp.ndarray,
-    channel: jnp.ndarray,
-    rules: RuleParams,
-) -> jnp.ndarray:
+def rule4_target(foot_x, aep_x, pep_x, gated, tables: dict, rules: RuleParams, direction, edges):
     """Swing target x per leg with rule-4 targeting, (6,), m.
 
     Args:
         foot_x: (6,) current foot x (body frame), m.
         aep_x: (6,) default AEP of the active memory, m.
         pep_x: (6,) default PEP of the active memory, m.
-        channel: (6, 6) rule-4 channel outputs (already multiplied by the rule gain).
-        rules: ``r4_weight`` (6, 6) sender→receiver, ``r4_max_offset``.
+        gated: (E,) channel outputs times the rule gains (``channels.gated``).
+        tables: ``channels.edge_tables`` (``r4_weight`` sender→receiver on rule 4's edges).
+        rules: ``r4_max_offset``.
+        direction: () +1 forward, −1 backward (the backward rules' mirrored weights).
+        edges: the Config's edge list (``channels.edges_of``).
 
     Returns:
         (6,) target x: default AEP + Σ_s w[s,k]·(x_s − mid_s), clipped.
     """
     mid = 0.5 * (aep_x + pep_x)
-    # HIGHEST: a float32 product on GPUs too (their default f32 matmul may round to TF32).
-    offset = jnp.dot(foot_x - mid, rules.r4_weight * channel, precision=jax.lax.Precision.HIGHEST)
+    weight = channels.entries(tables, "r4_weight", direction) * channels.of_rule(gated, 3, edges)
+    offset = channels.sender_sum(foot_x - mid, weight, 3, edges)
     limit = rules.r4_max_offset
     return aep_x + jnp.clip(offset, -limit, limit)

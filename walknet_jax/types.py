@@ -362,10 +362,10 @@ class Config:
         terrain: MJX body: ``()`` = flat floor (``models/hexapod.xml``), else a terrain spec
             ``(kind, *numbers)`` of ``walknet_jax.terrain`` (a hole, a bar …) built into a
             variant of the same model.
-        rule_edges: coordination channels carried: ``None`` = all ``(N_RULES, 6, 6)`` (dense),
-            else sorted ``(rule, sender, receiver)`` triples (``channels.py``; the state's
-            ``channel`` is then (E,)). ``rollout``/``rollout_batch`` set it from the Params
-            (``specialize.py``).
+        rule_edges: coordination channels carried, sorted ``(rule, sender, receiver)``
+            triples; ``None`` = every one, ``channels.ALL_EDGES`` (216). The state's
+            ``channel`` is (E,) over the list (``channels.py``). ``rollout``/``rollout_batch``
+            set it from the Params (``specialize.py``).
         motivation_connections: ``None`` = the motivation network's ``W @ o`` dense, else
             sorted ``(target, source)`` pairs holding every non-zero weight (set from the
             Params by ``specialize.py``).
@@ -522,7 +522,8 @@ class ControllerState(PyTreeNode):
 
     Attributes:
         activation: (n,) motivation-unit activations, ``n = n_units(cfg)``.
-        channel: (N_RULES, 6, 6) coordination-channel unit activations.
+        channel: (E,) coordination-channel unit activations, one per edge of the Config's
+            list (``channels.edges_of``; ``channels.as_table``: as ``[rule, sender, receiver]``).
         swinging: (6,) 1.0 while the leg is in its swing state (swing output > stance output).
         time_in_state: (6,) int32 control steps since the last swing or stance onset, 0 in the
             step of the onset (``clock.py``; a float count in ``relax.py``'s soft loop).

@@ -22,7 +22,7 @@ draws. The ``--top`` best, and ``tuned_coupled`` itself, are then validated in t
 rule-2 edges get their own window, from ``a − b·v`` to ``a − b·v + d`` s after the sender's
 stance onset (v: rule velocity, m/s), so that it can fall on the anti-phase lift-off time
 (≈ T/2 − swing: 0.15 s at 0.75 m/s, 0.33 s at 0.4 m/s) instead of the ipsilateral 0.25 s. It
-patches ``rules.all_shifts`` in this process only (the controller has no such parameter).
+patches ``coordination.rule_shifts`` in this process only (the controller has no such parameter).
 
 Search scores carry a selection bias (the best of N noisy 2,000-run scores), so only the
 validation numbers mean anything. Output: one JSON (``--out``) with every variant's constants
@@ -52,7 +52,7 @@ import jax.numpy as jnp
 import numpy as np
 from scipy.stats import qmc
 
-from walknet_jax import clock, legs, motivation, presets, rollout, rules
+from walknet_jax import channels, clock, coordination, legs, motivation, presets, rollout
 from walknet_jax import types as T
 from walknet_jax.scenarios import random_start as rs
 from walknet_jax.types import Config, Params
@@ -155,33 +155,40 @@ def score(thetas: list[dict], runs: int, seed: int, pool, chunk: int = 16384) ->
 
 
 def contra_rule2_window(a: float, b: float, d: float):
-    """``rules.all_shifts`` with the contralateral rule-2 window ``[a − b v, a − b v + d)`` s."""
-    dense = rules.all_shifts
+    """``coordination.rule_shifts`` with the contralateral rule-2 window ``[a − b v, a − b v +
+    d)`` s (v: rule velocity), on the Config's edge list."""
+    base = coordination.rule_shifts
 
-    def all_shifts(swinging, time_in_state, foot_x, pep_x, aep_x, direction, velocity, *rest):
-        shifts = dense(swinging, time_in_state, foot_x, pep_x, aep_x, direction, velocity, *rest)
-        r, cfg = rest[-2], rest[-1]
-        lo = a - b * r.velocity_scale * jnp.abs(velocity)
+    def rule_shifts(params, cfg, leg_state, targets, rel_load, tables):
+        shifts = base(params, cfg, leg_state, targets, rel_load, tables)
+        (swinging, time_in_state), direction, r = leg_state, targets[3], params.rules
+        lo = a - b * r.velocity_scale * jnp.abs(params.velocity)
         contra = (1.0 - swinging) * clock.window(time_in_state, lo, lo + d, cfg.ctrl_dt, cfg)
-        # Rule 2 (index 1): the ipsilateral edges keep the dense result, the contralateral
-        # ones get the window above.
-        return shifts.at[1].set(shifts[1] * (1.0 - CONTRA) + r.r2_shift * CONTRA * contra[:, None])
+        # Rule 2 (index 1): the ipsilateral edges keep their shift, the contralateral ones get
+        # the window above.
+        topo = channels.topology(channels.edges_of(cfg))
+        sl = topo.slices[1]
+        sender, is_contra = topo.sender[sl], CONTRA[topo.sender[sl], topo.receiver[sl]]
+        table = channels.entries(tables, "r2_shift", direction)
+        return shifts.at[sl].set(
+            shifts[sl] * (1.0 - is_contra) + table * is_contra * contra[sender]
+        )
 
-    return all_shifts
+    return rule_shifts
 
 
 def probe_contra_rule2(windows: str, runs: int, seed: int, pool) -> list[dict]:
     """Scores of ``tuned_coupled`` with each ``a,b,d`` contralateral rule-2 window (';' list)."""
-    dense, rows = rules.all_shifts, []
+    base, rows = coordination.rule_shifts, []
     try:
         for w in windows.split(";"):
             a, b, d = map(float, w.split(","))
-            rules.all_shifts = contra_rule2_window(a, b, d)
+            coordination.rule_shifts = contra_rule2_window(a, b, d)
             jax.clear_caches()  # the window constants are baked in at trace time
             rows.append({"contra_r2_window": [a, b, d]} | score([BASE], runs, seed, pool)[0])
             print(json.dumps(rows[-1]), flush=True)
     finally:
-        rules.all_shifts = dense
+        coordination.rule_shifts = base
         jax.clear_caches()
     return rows
 

@@ -16,7 +16,7 @@ Graham 1977). Claims judged here (kinematic body, preset ``tuned``, random start
    line of feet and the centre of mass lies outside it (``single_leg_side_margin_m``: the
    largest stability margin while that leg is off the ground, < 0 in every run);
 2. after the loss of a middle leg (L2 or R2), *with* the middle-leg influence
-   (``rules.middle_leg_influence``, ``params.rules.gain[5] = 1``), the ipsilateral front leg
+   (``rules.middle_leg_activity``, ``params.rules.gain[5] = 1``), the ipsilateral front leg
    lifts off at phase 0.5 ± 0.1 of the hind leg's step cycle (circular mean over the steps after
    the transient), and the animal walks;
 3. *without* it (gain 0) the front–hind phase is not held at 0.5: the front leg follows its
