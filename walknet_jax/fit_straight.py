@@ -113,13 +113,18 @@ def _jitter(params: Params, carry: StraightCarry, touchdown: jax.Array):
     return offset, carry.count + touchdown.astype(jnp.int32)
 
 
-def straight_step(params: Params, cfg: Config, carry: StraightCarry) -> StraightCarry:
+def straight_step(
+    params: Params, cfg: Config, carry: StraightCarry, prepared: dict | None = None
+) -> StraightCarry:
     """One control step of controller + kinematic body, hard values, straight-through
-    derivatives; the timer and the jitter as described in the module docstring."""
+    derivatives; the timer and the jitter as described in the module docstring.
+    ``prepared``: ``controller.prepare(params, cfg)``, if already computed (else computed here).
+    """
+    prepared = controller.prepare(params, cfg) if prepared is None else prepared
     sensors = kinematic.sense(params, cfg, carry.body)
     prev = carry.ctrl
     new, commands = controller.walknet_step(
-        params, cfg, prev.replace(time_in_state=carry.timer), sensors
+        params, cfg, prev.replace(time_in_state=carry.timer), sensors, prepared
     )
     s = new.swinging
     s_hard = sg(s)
@@ -160,9 +165,10 @@ def run(
     chunk = n_steps if horizon is None else int(horizon)
     if chunk < 1 or n_steps % chunk:
         raise ValueError(f"the window ({n_steps} steps) must be a multiple of the horizon {chunk}")
+    prepared = controller.prepare(params, cfg)  # loop-invariant: once, outside the scan
 
     def step(c, _):
-        c = straight_step(params, cfg, c)
+        c = straight_step(params, cfg, c, prepared)
         foot_x = kinematics.forward_kinematics(c.body.joint_angles)[:, 0]
         return c, (c.ctrl.swinging, foot_x, c.body.pose[0])
 

@@ -74,9 +74,13 @@ def init_carry(params: Params, cfg: Config, key=None) -> RelaxedCarry:
     return RelaxedCarry(ctrl=ctrl, body=kinematic.init(params, cfg), timer=timer)
 
 
-def relaxed_step(params: Params, cfg: Config, carry: RelaxedCarry) -> RelaxedCarry:
-    """One control step of controller + kinematic body with the soft timer and soft latch."""
-    prepared = controller.prepare(params, cfg)
+def relaxed_step(
+    params: Params, cfg: Config, carry: RelaxedCarry, prepared: dict | None = None
+) -> RelaxedCarry:
+    """One control step of controller + kinematic body with the soft timer and soft latch;
+    ``prepared``: ``controller.prepare(params, cfg)``, if already computed (else computed here).
+    """
+    prepared = controller.prepare(params, cfg) if prepared is None else prepared
     sensors = kinematic.sense(params, cfg, carry.body)
     prev = carry.ctrl
     new, commands = controller.walknet_step(
@@ -99,9 +103,10 @@ def relaxed_step(params: Params, cfg: Config, carry: RelaxedCarry) -> RelaxedCar
 
 def run(params: Params, cfg: Config, carry: RelaxedCarry, n_steps: int):
     """Scan ``n_steps`` relaxed steps; returns (final carry, WindowRecord)."""
+    prepared = controller.prepare(params, cfg)  # loop-invariant: once, outside the scan
 
     def body(c, _):
-        c = relaxed_step(params, cfg, c)
+        c = relaxed_step(params, cfg, c, prepared)
         return c, (c.ctrl.swinging, c.body.pose[0])
 
     carry, (sw, x) = jax.lax.scan(body, carry, None, length=n_steps)
