@@ -118,6 +118,19 @@ def _at_edges(vectors: jnp.ndarray, topo: Topology) -> tuple[jnp.ndarray, jnp.nd
     return vectors[:, topo.sender], vectors[:, topo.receiver]
 
 
+def _at_senders_by_rule(vectors: jnp.ndarray, topo: Topology) -> tuple:
+    """(n, 6) per-leg vectors → per rule, their values at its edges' senders, (n, E_r) each.
+
+    ``ALL_EDGES``: one broadcast over the receiver axis, the same for every rule (slices of an
+    all-edge broadcast cost their transposes in a gradient). A sub-list: as ``_at_edges``.
+    """
+    if topo.dense:
+        n = vectors.shape[0]
+        return (jnp.broadcast_to(vectors[:, :, None], (n, 6, 6)).reshape(n, 36),) * T.N_RULES
+    at_s, _ = _at_edges(vectors, topo)
+    return tuple(at_s[:, sl] for sl in topo.slices)
+
+
 def _masks(topo: Topology, rules: T.RuleParams, direction: int | None):
     """(E,) 1 where the edge is one of the rule's edges walking forward (+1) / backward (−1)."""
     parts = []
@@ -226,11 +239,11 @@ def shifts(activity: dict, tables: dict, direction, edges: tuple) -> jnp.ndarray
     topo = topology(edges)
     names = ("r1", "r2", "r3_ipsi", "r3_contra", "stance", "r5_own", "middle_hold")
     names = (*names, "middle_trigger")
-    values, _ = _at_edges(jnp.stack([activity[n] for n in names]), topo)
+    per_rule = _at_senders_by_rule(jnp.stack([activity[n] for n in names]), topo)
     table = lambda name: entries(tables, name, direction)
     parts = []
-    for r, sl in enumerate(topo.slices):
-        a = {n: v[sl] for n, v in zip(names, values, strict=True)}
+    for r, (sl, values) in enumerate(zip(topo.slices, per_rule, strict=True)):
+        a = dict(zip(names, values, strict=True))
         parts.append(R.edge_shift(r, a, table, topo.own[sl]))
     return jnp.concatenate(parts)
 

@@ -164,8 +164,10 @@ def activities(
 ) -> dict:
     """Per-sender factors (6,) of every rule (``edge_shift`` multiplies them by the tables).
 
+    ``swinging``, ``time_in_state``, ``foot_x``, ``pep_x``, ``aep_x`` and ``direction`` are
+    those of the activity functions above.
+
     Args:
-        swinging, time_in_state, foot_x, pep_x, aep_x, direction: as the activity functions.
         velocity: () commanded body velocity, m/s (the rules see ``velocity_scale · |v|``).
         rel_load_signal: (6,) rule-5 load signal (``pep.load_signal``).
 
