@@ -40,7 +40,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from walknet_jax import fit, kinematics, presets, relax, sweep
+from walknet_jax import controller, fit, kinematics, presets, relax, sweep
 from walknet_jax.fit import ParamSpec, apply_specs
 from walknet_jax.fit_targets import Problem
 from walknet_jax.types import Config, Params
@@ -97,9 +97,10 @@ def trajectories(params: Params, shots: Shots) -> tuple[jax.Array, jax.Array]:
         carry = relax.init_carry(p, cfg)
         steps = timer / cfg.ctrl_dt  # the relaxed timer counts control steps (clock.py)
         carry = carry.replace(timer=steps, ctrl=carry.ctrl.replace(time_in_state=steps))
+        prepared = controller.prepare(p, cfg)  # loop-invariant: once, outside the scan
 
         def step(c, _):
-            c = relax.relaxed_step(p, cfg, c)
+            c = relax.relaxed_step(p, cfg, c, prepared)
             foot_x = kinematics.forward_kinematics(c.body.joint_angles)[:, 0]
             return c, (foot_x, c.ctrl.swinging)
 
