@@ -42,7 +42,7 @@ MIRROR = R.MIRROR
 #: an edge of the list (``edges_for``; ``rules.RULE_TABLES`` less the 0/1 selectors).
 MASK_TABLE = tuple(names[0] if names else None for names in R.RULE_TABLES)
 EDGE_TABLES = tuple(tuple(n for n in names if n not in R.SELECTORS) for names in R.RULE_TABLES)
-#: Precision of the per-receiver sums (one-hot products): float32 on every backend.
+#: Precision of the per-receiver products (one-hot, rule 4's table): float32 on every backend.
 _EXACT = jax.lax.Precision.HIGHEST
 #: Every (rule, sender, receiver), sorted: the edge list of a Config without ``rule_edges``.
 ALL_EDGES = tuple((r, s, k) for r in range(T.N_RULES) for s in range(6) for k in range(6))
