@@ -30,7 +30,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from walknet_jax import controller, motivation, target_net
+from walknet_jax import channels, controller, motivation, target_net
 from walknet_jax import types as T
 from walknet_jax.bodies import kinematic
 from walknet_jax.struct import PyTreeNode
@@ -74,22 +74,28 @@ def init_carry(params: Params, cfg: Config, key=None) -> RelaxedCarry:
     return RelaxedCarry(ctrl=ctrl, body=kinematic.init(params, cfg), timer=timer)
 
 
-def relaxed_step(params: Params, cfg: Config, carry: RelaxedCarry) -> RelaxedCarry:
-    """One control step of controller + kinematic body with the soft timer and soft latch."""
+def relaxed_step(
+    params: Params, cfg: Config, carry: RelaxedCarry, prepared: dict | None = None
+) -> RelaxedCarry:
+    """One control step of controller + kinematic body with the soft timer and soft latch;
+    ``prepared``: ``controller.prepare(params, cfg)``, if already computed (else computed here).
+    """
+    prepared = controller.prepare(params, cfg) if prepared is None else prepared
     sensors = kinematic.sense(params, cfg, carry.body)
     prev = carry.ctrl
     new, commands = controller.walknet_step(
-        params, cfg, prev.replace(time_in_state=carry.timer), sensors
+        params, cfg, prev.replace(time_in_state=carry.timer), sensors, prepared
     )
     s = new.swinging
     change = jnp.clip(jnp.abs(s - prev.swinging), 0.0, 1.0)
     timer = (1.0 - change) * (carry.timer + 1.0)
-    leg_o = motivation.leg_outputs(new.activation)
-    aep_x, pep_x = target_net.memories(leg_o[T.TARGET_FW], leg_o[T.TARGET_BW], params.swing)
-    gated = motivation.outputs(new.channel) * params.rules.gain[:, None, None]
+    units = motivation.read_units(new.activation)
+    aep_x, pep_x = target_net.memories(units.leg[T.TARGET_FW], units.leg[T.TARGET_BW], params.swing)
+    tables = prepared["edges"]
     fresh = target_net.rule4_target(
-        sensors.foot_positions[:, 0], aep_x, pep_x, gated[3], params.rules
-    )
+        sensors.foot_positions[:, 0], aep_x, pep_x, channels.gated(new.channel, tables), tables,
+        params.rules, units.direction, channels.edges_of(cfg),
+    )  # fmt: skip
     new = new.replace(time_in_state=timer, aep_target=s * prev.aep_target + (1.0 - s) * fresh)
     body = kinematic.advance(params, cfg, carry.body, commands)
     return RelaxedCarry(ctrl=new, body=body, timer=timer)
@@ -97,9 +103,10 @@ def relaxed_step(params: Params, cfg: Config, carry: RelaxedCarry) -> RelaxedCar
 
 def run(params: Params, cfg: Config, carry: RelaxedCarry, n_steps: int):
     """Scan ``n_steps`` relaxed steps; returns (final carry, WindowRecord)."""
+    prepared = controller.prepare(params, cfg)  # loop-invariant: once, outside the scan
 
     def body(c, _):
-        c = relaxed_step(params, cfg, c)
+        c = relaxed_step(params, cfg, c, prepared)
         return c, (c.ctrl.swinging, c.body.pose[0])
 
     carry, (sw, x) = jax.lax.scan(body, carry, None, length=n_steps)
