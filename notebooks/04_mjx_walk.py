@@ -16,7 +16,7 @@
 #
 # The same Walknet controller as in notebooks 01–03, now driving a physical robot: a
 # Hector-scale hexapod (a stick insect ×20: 0.26 m femur, 0.30 m tibia, 6.4 kg body) simulated by
-# MuJoCo MJX (`walknet_jax/models/hexapod.xml`; `Config(body="mjx")`). Its legs are position
+# MuJoCo MJX (`walknet_jax/bodies/models/hexapod.xml`; `Config(body="mjx")`). Its legs are position
 # servos that integrate the controller's joint-velocity commands; the feet sense the analog
 # ground load that rule 5 uses; height control makes each stance leg a soft spring.
 #
@@ -24,8 +24,8 @@
 #
 # 1. a check that the MJX body imports and walks (if it does not, the notebook says so and
 #    falls back to the kinematic body);
-# 2. the walk rendered by MuJoCo offscreen (`walknet_jax.render`: EGL on a GPU machine, OSMesa
-#    on a CPU; a tracking camera, legs red in swing, dark in stance) as a video and a
+# 2. the walk rendered by MuJoCo offscreen (`walknet_jax.bodies.render`: EGL on a GPU machine,
+#    OSMesa on a CPU; a tracking camera, legs red in swing, dark in stance) as a video and a
 #    filmstrip — or, where no OpenGL backend exists, as a matplotlib stick-figure animation;
 # 3. a time slider to scrub through the walk (stick figure);
 # 4. an amputation example: the same robot without its left hind leg — just a different
@@ -39,7 +39,7 @@
 # %%
 # %matplotlib inline
 # MuJoCo chooses its OpenGL backend when it is first imported: choose it first.
-from walknet_jax import render
+from walknet_jax.bodies import render
 
 GL = render.select_backend()
 print(GL.message)
@@ -47,9 +47,9 @@ print(GL.message)
 import ipywidgets as widgets
 from IPython.display import HTML, Video, display
 
-from walknet_jax import hexapod_view as hv
-from walknet_jax import notebook_widgets as nw
-from walknet_jax import plots
+from walknet_jax.analysis import hexapod_view as hv
+from walknet_jax.analysis import notebook_widgets as nw
+from walknet_jax.analysis import plots
 from walknet_jax.legs import parse_mask
 
 PRESET = "tuned_mjx"
@@ -135,7 +135,7 @@ display(fig_ff)
 # intact animal's step ranges a hexapod without a hind leg tips over its missing corner
 # whenever the ipsilateral middle leg swings (`results/mjx_amputation/`); as in insects after a
 # hind-leg loss, `tuned_mjx` moves the remaining legs' steps rearward, the ipsilateral middle
-# leg most (`walknet_jax/posture.py`).
+# leg most (`walknet_jax/controller/posture.py`).
 
 # %%
 AMPUTATED = "L3"

@@ -26,7 +26,7 @@ from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parents[1] / "walknet_jax"
 MAX_LINES = 80
-#: Functions allowed over MAX_LINES (``path:qualname``, e.g. ``"walknet_jax/cli.py:main"``):
+#: Functions allowed over MAX_LINES (``path:qualname``, e.g. ``"walknet_jax/rollout.py:rollout"``):
 #: none. An entry is a debt to pay, not a licence: the test fails once it is paid.
 ALLOWED_LONG: frozenset[str] = frozenset()
 
@@ -155,8 +155,10 @@ def test_the_checks_see_what_they_claim():
     # cycle that passes through three modules.
     graph = import_graph()
     assert "walknet_jax.controller" in graph["walknet_jax.rollout"]
-    assert "walknet_jax.gait_device" in graph["walknet_jax.sweep_engine"]  # inside a function
-    assert "walknet_jax.terrain" in graph["walknet_jax.bodies.mjx_body"]
+    assert (
+        "walknet_jax.analysis.gait_device" in graph["walknet_jax.sweep.engine"]
+    )  # inside a function
+    assert "walknet_jax.bodies.terrain" in graph["walknet_jax.bodies.mjx_body"]
     assert cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
     assert cycles({"a": {"b"}, "b": set()}) == []
     # Nested functions and methods are measured; a 3-line function is not flagged at 2.

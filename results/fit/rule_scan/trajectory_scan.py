@@ -1,4 +1,4 @@
-"""1-D scans of the trajectory recovery loss (``walknet_jax.fit_recovery``) around the truth.
+"""1-D scans of the trajectory recovery loss (``walknet_jax.fit.recovery``) around the truth.
 
 Why ``walknet fit --target synthetic`` fits trajectories at ``tau_soft`` = 1.0: for each
 relaxation temperature, the data (foot x and swing indicator of the 16 windows of 0.6 s,
@@ -18,9 +18,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from walknet_jax import fit_recovery as fr
-from walknet_jax import gait, presets, rollout
+from walknet_jax import presets, rollout
+from walknet_jax.analysis import gait
 from walknet_jax.fit import ParamSpec, apply_specs
+from walknet_jax.fit import recovery as fr
 from walknet_jax.types import Config
 
 EXTRA = (
