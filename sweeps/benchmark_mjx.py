@@ -169,6 +169,7 @@ def velocity_sweep(
 ) -> dict:
     """Closed-loop MJX velocity sweep: summary.csv + figures (no zarr needed)."""
     from walknet_jax import sweep
+    from walknet_jax.analysis import io
     from walknet_jax.cli import sweep as cli_sweep
 
     cfg = Config(body="mjx", duration=duration)
@@ -178,8 +179,10 @@ def velocity_sweep(
     wall = time.perf_counter() - start
     summary = sweep.summarize_record(record, cfg, table, preset, transient)
     out.mkdir(parents=True, exist_ok=True)
+    summary["has_record"] = True  # every run of an in-memory sweep keeps its record
     summary.to_csv(out / "summary.csv", index=False)
-    cli_sweep.write_figures(record, summary, cfg, out, transient, f"{preset}, mjx")
+    ds = io.records_to_dataset(record, cfg)  # the figures read a Dataset, as from a store
+    cli_sweep.write_figures(ds, summary, cfg, out, transient, f"{preset}, mjx")
     speed_err = (summary["speed_mps"] / summary["velocity"] - 1).abs()
     result = {
         "runs": len(summary),

@@ -42,6 +42,9 @@ def main(extras: list[str]) -> int:
     optional = tomllib.loads(Path("pyproject.toml").read_text())["project"]["optional-dependencies"]
     status = 0
     for extra in extras:
+        if extra not in optional:
+            print(f"error: pyproject.toml has no extra {extra!r} (it has {', '.join(optional)})")
+            return 2
         print(f"[{extra}]")
         results = [check(Requirement(r), set(), 1) for r in optional[extra]]
         print(f"[{extra}] {'satisfied' if all(results) else 'NOT satisfied'}")
@@ -50,4 +53,8 @@ def main(extras: list[str]) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main(sys.argv[1:] or ["cuda", "cuda13"]))
+    names = sys.argv[1:] or ["cuda", "cuda13"]
+    if any(name in ("-h", "--help") for name in names):
+        print(f"usage: python3 {sys.argv[0]} [EXTRA ...]  (default: cuda cuda13)\n\n{__doc__}")
+        sys.exit(0)
+    sys.exit(main(names))

@@ -16,8 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from walknet_jax import presets
-
-MJX_PRESET = "tuned_mjx"
+from walknet_jax.cli.common import MJX_PRESET
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
