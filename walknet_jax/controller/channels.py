@@ -223,7 +223,8 @@ def gated(channel: jnp.ndarray, tables: dict) -> jnp.ndarray:
 
 
 def entries(tables: dict, name: str, direction) -> jnp.ndarray:
-    """The walking direction's entries of table ``name`` on its rule's edges (``edge_tables``)."""
+    """The walking direction's half of the (fw, bw) pair ``name`` of ``edge_tables``: a
+    table's entries on its rule's edges, or the (6, 6) rule-5 coactivation table."""
     fw, bw = tables[name]
     return jnp.where(direction > 0, fw, bw)
 
@@ -250,8 +251,7 @@ def shifts(activity: dict, tables: dict, direction, edges: tuple) -> jnp.ndarray
 
 def coactivation(tables: dict, direction) -> jnp.ndarray:
     """(6, 6) rule-5 coactivation table of the walking direction (``rules.backward_rules``)."""
-    fw, bw = tables["coactivation"]
-    return jnp.where(direction > 0, fw, bw)
+    return entries(tables, "coactivation", direction)
 
 
 def pep_shift(edge_shifts: jnp.ndarray, gated: jnp.ndarray, edges: tuple) -> jnp.ndarray:

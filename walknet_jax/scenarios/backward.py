@@ -117,8 +117,7 @@ def swing_clearance(swinging, foot_z) -> list[float]:
 def mirror_distance(bw: dict, fw: dict) -> float:
     """Largest circular distance (cycles) between the backward pattern and the forward pattern
     with legs mirrored front↔hind (0 = backward walking is forward walking mirrored)."""
-    mirror = rules.FRONT_HIND_MIRROR.argmax(axis=1)
-    d = gait.circular_distance(np.asarray(bw["pattern_phase"])[mirror], fw["pattern_phase"])
+    d = gait.circular_distance(np.asarray(bw["pattern_phase"])[rules.MIRROR], fw["pattern_phase"])
     return float(np.nanmax(d))
 
 
